@@ -1,0 +1,1 @@
+"""Pure numerical core: model, wind, inputs, integration, optimisers, fitness (no ROS import)."""

@@ -1,0 +1,82 @@
+"""Fitness (15): weighted integral of squared output errors of the preset model over a window.
+
+J = sum_i w_i integral_{t0}^{t1} ((x_hat_i - x_i) / s_i)^2 dt, i = 1..10 outputs (Table 3 weights).
+
+The preset model is the reduced model (4) with candidate parameters, started from the window's
+first measured state and driven by the window's measured inputs, without wind (the identifier does
+not know the wind).  Each error is made dimensionless by a fixed scale s_i (:data:`OUTPUT_SCALES`),
+so that the weights weigh outputs as the paper intends rather than by their units; the integral is
+the trapezoidal rule over the samples.
+"""
+import numpy as np
+
+from .integration import batch_fitness, batch_simulate
+from .telemetry import N_INPUTS, N_STATES, STATE_NAMES
+
+#: Table 3 weights w1..w10, in the order of :data:`~.telemetry.STATE_NAMES`.
+OUTPUT_WEIGHTS = np.array([0.06, 0.005, 0.005, 0.3, 0.15, 0.15, 0.1, 0.1, 0.1, 0.03])
+_DEG = np.pi / 180.0
+#: Normalising scale of each output error: 1 ft/s; 0.1 deg for the angles; 1 deg/s for the
+#: rates; 10 ft.  About the size of the 3-2-1-1 response in a 1.5 s window, so a unit error
+#: means "as wrong as the manoeuvre is large".
+OUTPUT_SCALES = np.array([1.0, 0.1 * _DEG, 0.1 * _DEG, 0.1 * _DEG, 0.1 * _DEG, 0.1 * _DEG,
+                          1.0 * _DEG, 1.0 * _DEG, 1.0 * _DEG, 10.0])
+
+
+def trapezoid_weights(n_samples, dt):
+    """Quadrature weights c_k of the trapezoidal rule on n equally spaced samples."""
+    c = np.full(n_samples, float(dt))
+    c[0] = c[-1] = 0.5 * dt
+    return c
+
+
+class WindowFitness:
+    """The fitness (15) of one window, evaluated for a whole population in one batched call."""
+
+    def __init__(self, states, inputs, dt, fixed_matrix, weights=OUTPUT_WEIGHTS,
+                 scales=OUTPUT_SCALES):
+        states = np.asarray(states, dtype=float)
+        inputs = np.asarray(inputs, dtype=float)
+        if states.ndim != 2 or states.shape[1] != N_STATES:
+            raise ValueError(f'states must have shape (n, {N_STATES}), not {states.shape}')
+        if inputs.shape != (len(states), N_INPUTS):
+            raise ValueError(f'inputs must have shape ({len(states)}, {N_INPUTS}), '
+                             f'not {inputs.shape}')
+        if len(states) < 2:
+            raise ValueError('a window needs at least 2 samples')
+        if not (np.all(np.isfinite(states)) and np.all(np.isfinite(inputs))):
+            raise ValueError('window contains non-finite samples')
+        if not dt > 0:
+            raise ValueError(f'dt must be positive, not {dt}')
+        self.states = np.ascontiguousarray(states)
+        self.inputs = np.ascontiguousarray(inputs)
+        self.dt = float(dt)
+        self.fixed_matrix = np.ascontiguousarray(fixed_matrix, dtype=float)
+        self.output_weights = np.asarray(weights, dtype=float) / np.asarray(scales) ** 2
+        self.time_weights = trapezoid_weights(len(states), dt)
+
+    @property
+    def n_samples(self):
+        """Samples in the window."""
+        return len(self.states)
+
+    def __call__(self, candidates):
+        """Fitness (N,) of candidates (N, 16)."""
+        return batch_fitness(candidates, self.fixed_matrix, self.states[0], self.inputs,
+                             self.states, self.output_weights, self.time_weights, self.dt)
+
+    def simulate(self, candidates):
+        """Preset-model outputs (N, n, 10) of candidates (N, 16)."""
+        return batch_simulate(candidates, self.fixed_matrix, self.states[0], self.inputs,
+                              self.dt)
+
+    def residuals(self, parameters):
+        """Residual vector r (n * 10,) with r @ r equal to the fitness of ``parameters``."""
+        trajectory = self.simulate(np.asarray(parameters, dtype=float)[None, :])[0]
+        weights = np.sqrt(self.time_weights[:, None] * self.output_weights[None, :])
+        return ((trajectory - self.states) * weights).ravel()
+
+
+def output_names():
+    """The outputs the fitness compares, in order."""
+    return STATE_NAMES

@@ -1,0 +1,143 @@
+"""Identification of one window and of a whole flight (the paper's Steps 1-6, Figure 3).
+
+A flight is cut into windows of ``length`` samples (default 50 at 0.03 s, the paper's 1.5 s),
+starting every ``hop`` samples (default 50: no overlap).  Each window is identified independently
+with the selected optimiser on the fitness (15); the seed of window w is derived from the run's
+seed and w (:func:`window_seed`), so identifying one window alone, in a flight, online or on
+replay gives the same numbers.
+"""
+import functools
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .fitness import WindowFitness
+from .optimisers import cramer_rao, minimise, output_error_lm, OPTIMISERS
+from .parameters import LOWER_BOUNDS, N_PARAMETERS, UPPER_BOUNDS
+from .trim import reference_model, trim
+
+#: Algorithms an identifier can run: the swarm/evolutionary methods plus output-error LM.
+ALGORITHMS = tuple(OPTIMISERS) + ('lm',)
+DEFAULT_WINDOW_LENGTH = 50
+#: Relative tolerance on the sample spacing inside a window.
+SPACING_TOLERANCE = 1e-6
+
+
+@functools.lru_cache(maxsize=1)
+def preset_model():
+    """Reference parameters and the fixed part of K of the preset model (cached; trims once)."""
+    parameters, fixed = reference_model(trim())
+    parameters.setflags(write=False)
+    fixed.setflags(write=False)
+    return parameters, fixed
+
+
+def window_seed(seed, window_index):
+    """Seed of window ``window_index`` in a run with ``seed`` (independent streams per window)."""
+    return int(np.random.SeedSequence([int(seed), int(window_index)]).generate_state(1)[0])
+
+
+def window_starts(n_samples, length=DEFAULT_WINDOW_LENGTH, hop=DEFAULT_WINDOW_LENGTH):
+    """Start indices of the complete windows in a flight of ``n_samples`` samples."""
+    if length < 2:
+        raise ValueError(f'window length must be at least 2 samples, not {length}')
+    if hop < 1:
+        raise ValueError(f'window hop must be at least 1 sample, not {hop}')
+    return list(range(0, n_samples - length + 1, hop))
+
+
+def sample_spacing(times):
+    """The uniform spacing of ``times`` (s); ValueError if not uniform or not increasing."""
+    times = np.asarray(times, dtype=float)
+    steps = np.diff(times)
+    if len(steps) == 0 or not np.all(steps > 0):
+        raise ValueError('sample times must be strictly increasing')
+    dt = float(np.median(steps))
+    if np.max(np.abs(steps - dt)) > SPACING_TOLERANCE * max(dt, 1.0):
+        raise ValueError(f'samples are not equally spaced (steps from {steps.min():.6g} to '
+                         f'{steps.max():.6g} s)')
+    return dt
+
+
+@dataclass
+class WindowEstimate:
+    """The identification of one window."""
+
+    index: int
+    window_start: float
+    window_end: float
+    algorithm: str
+    parameters: np.ndarray
+    fitness: float
+    evaluations: int
+    iterations: int
+    wall_s: float
+    standard_errors: np.ndarray = None
+    history_iteration: np.ndarray = None
+    history_evaluations: np.ndarray = None
+    info: dict = field(default_factory=dict)
+
+
+def parameter_uncertainty(window_fitness, parameters):
+    """Cramer-Rao standard errors of the parameters at an estimate (inf where not determined)."""
+    parameters = np.asarray(parameters, dtype=float)
+    residual = window_fitness.residuals(parameters)
+    steps = 1e-6 * np.maximum(np.abs(parameters), 1e-3 * UPPER_BOUNDS)
+    plus = parameters + np.diag(steps)
+    minus = parameters - np.diag(steps)
+    trajectories = window_fitness.simulate(np.vstack([plus, minus]))
+    weights = np.sqrt(window_fitness.time_weights[:, None] * window_fitness.output_weights)
+    columns = [((trajectories[j] - trajectories[N_PARAMETERS + j]) * weights).ravel()
+               / (2 * steps[j]) for j in range(N_PARAMETERS)]
+    return cramer_rao(np.column_stack(columns), residual)
+
+
+def identify_window(times, states, inputs, *, algorithm='lfpio', seed=1, index=0,
+                    population=50, iterations=50, max_evaluations=None, initial=None,
+                    callback=None, uncertainty=True, fixed_matrix=None, **options):
+    """Identify a11..a62 from one window of measured states (n, 10) and inputs (n, 3).
+
+    ``seed`` is used as given (pass :func:`window_seed` for flights).  ``callback(iteration,
+    best_fitness, evaluations)`` returning True stops the optimiser early (used on shutdown).
+    """
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f'unknown algorithm {algorithm!r}; choose from {list(ALGORITHMS)}')
+    times = np.asarray(times, dtype=float)
+    dt = sample_spacing(times)
+    fixed = preset_model()[1] if fixed_matrix is None else fixed_matrix
+    window = WindowFitness(states, inputs, dt, fixed)
+    started = time.perf_counter()
+    if algorithm == 'lm':
+        result = output_error_lm(window.residuals, LOWER_BOUNDS, UPPER_BOUNDS, seed=seed,
+                                 max_evaluations=max_evaluations, **options)
+    else:
+        result = minimise(algorithm, window, LOWER_BOUNDS, UPPER_BOUNDS, seed=seed,
+                          population=population, iterations=iterations,
+                          max_evaluations=max_evaluations, initial=initial, callback=callback,
+                          **options)
+    wall = time.perf_counter() - started
+    errors = None
+    info = dict(result.info)
+    if uncertainty:
+        crb = parameter_uncertainty(window, result.best_parameters)
+        errors = crb.standard_errors
+        info['condition_number'] = crb.condition_number
+    return WindowEstimate(index, float(times[0]), float(times[-1]), algorithm,
+                          np.asarray(result.best_parameters, dtype=float),
+                          float(result.best_fitness), int(result.evaluations),
+                          int(result.iterations), wall, errors, result.history_iteration,
+                          result.history_evaluations, info)
+
+
+def identify_flight(flight, *, algorithm='lfpio', seed=1, length=DEFAULT_WINDOW_LENGTH,
+                    hop=DEFAULT_WINDOW_LENGTH, progress=None, **options):
+    """Identify every complete window of a :class:`~.telemetry.Flight`; yields WindowEstimates."""
+    for w, start in enumerate(window_starts(flight.n_samples, length, hop)):
+        stop = start + length
+        estimate = identify_window(flight.time[start:stop], flight.states[start:stop],
+                                   flight.inputs[start:stop], algorithm=algorithm,
+                                   seed=window_seed(seed, w), index=w, **options)
+        if progress is not None:
+            progress(estimate)
+        yield estimate

@@ -1,0 +1,67 @@
+"""Names, units and the in-memory container of a recorded or simulated flight.
+
+The output vector x of the paper (equation (1) states plus altitude, see eq. (15): tau = 10)
+and the input vector u (equation (9) deflections) are always stored in this order.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Output names in the order of the state vector x; units in :data:`STATE_UNITS`.
+STATE_NAMES = (
+    'airspeed',           # V_a, ft/s
+    'heading_angle',      # chi, rad
+    'flight_path_angle',  # gamma, rad
+    'angle_of_attack',    # alpha, rad
+    'sideslip_angle',     # beta, rad
+    'bank_angle',         # mu (velocity roll angle), rad
+    'roll_rate',          # p, rad/s
+    'pitch_rate',         # q, rad/s
+    'yaw_rate',           # r, rad/s
+    'altitude',           # h, ft
+)
+STATE_UNITS = ('ft/s', 'rad', 'rad', 'rad', 'rad', 'rad', 'rad/s', 'rad/s', 'rad/s', 'ft')
+
+#: Control surface deflections, deg (equation (9) applies to each).
+INPUT_NAMES = ('elevator', 'aileron', 'rudder')
+INPUT_UNITS = ('deg', 'deg', 'deg')
+
+#: Wind truth: total wind V_W = V_G + V_S in the local NED frame and its rate (eq. (6)).
+WIND_NAMES = ('wind_north', 'wind_east', 'wind_down',
+              'wind_rate_north', 'wind_rate_east', 'wind_rate_down')
+WIND_UNITS = ('ft/s', 'ft/s', 'ft/s', 'ft/s^2', 'ft/s^2', 'ft/s^2')
+
+N_STATES = len(STATE_NAMES)
+N_INPUTS = len(INPUT_NAMES)
+
+
+@dataclass
+class Flight:
+    """A flight as sampled arrays, all on one time base (simulation time, s).
+
+    ``states[k]`` is x at ``time[k]``; ``inputs[k]`` is the total surface deflection applied over
+    ``[time[k], time[k+1])`` (zero-order hold); ``wind[k]`` is the wind truth at ``time[k]``.
+    """
+
+    time: np.ndarray                      # (n,) s
+    states: np.ndarray                    # (n, 10), STATE_UNITS
+    inputs: np.ndarray                    # (n, 3), deg
+    wind: np.ndarray = None               # (n, 6) or None
+    truth_parameters: np.ndarray = None   # (16,) or None, order of parameters.PARAMETER_NAMES
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.time = np.asarray(self.time, dtype=float)
+        self.states = np.asarray(self.states, dtype=float).reshape(-1, N_STATES)
+        self.inputs = np.asarray(self.inputs, dtype=float).reshape(-1, N_INPUTS)
+        if self.wind is not None:
+            self.wind = np.asarray(self.wind, dtype=float).reshape(-1, len(WIND_NAMES))
+        if self.truth_parameters is not None:
+            self.truth_parameters = np.asarray(self.truth_parameters, dtype=float)
+        if not (len(self.time) == len(self.states) == len(self.inputs)):
+            raise ValueError('time, states and inputs must have the same number of samples')
+
+    @property
+    def n_samples(self):
+        """Number of samples."""
+        return len(self.time)

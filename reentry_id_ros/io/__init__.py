@@ -1,0 +1,1 @@
+"""File I/O: ROS 2 MCAP bags (no DDS)."""

@@ -1,0 +1,1 @@
+"""Thin ROS 2 nodes that adapt messages to and from the numerical core."""

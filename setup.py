@@ -1,0 +1,30 @@
+"""ament_python package setup for reentry_id_ros."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'reentry_id_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/docs', glob('docs/*.md')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='reentry_id_ros developers',
+    maintainer_email='dev@reentry-id.invalid',
+    description='In-flight Winged-Cone aerodynamic identification with LFPIO, as ROS 2 nodes.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'reentry-id = reentry_id_ros.cli:main',
+        ],
+    },
+)
