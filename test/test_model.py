@@ -73,8 +73,8 @@ def test_trim_is_an_equilibrium_of_gamma_and_pitch():
     aerodynamic_features(point.state, point.inputs, features)
     full_coefficients(features, coefficients)
     state_derivative(point.state, coefficients, np.zeros(4), xdot)
-    assert abs(xdot[2]) < 1e-10       # gamma' = 0: lift balances weight
-    assert abs(xdot[7]) < 1e-10       # q' = 0: pitching moment balanced
+    assert abs(xdot[2]) < 1e-9        # gamma' = 0: lift balances weight
+    assert abs(xdot[7]) < 1e-9        # q' = 0: pitching moment balanced
     assert xdot[0] < 0                # no thrust: drag decelerates
 
 

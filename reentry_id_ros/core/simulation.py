@@ -27,7 +27,7 @@ MEASUREMENT_NOISE_STD = np.array([1.0, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 2e-4, 2e-4,
 
 @dataclass
 class SimulationConfig:
-    """Everything that defines a simulated flight; the same config and seed give the same flight."""
+    """Everything that defines a simulated flight: same config and seed, same flight."""
 
     wind: str = 'none'                 # 'none' | 'normal' | 'strong'
     seed: int = 1

@@ -1,0 +1,228 @@
+"""Common interface of the optimisers: batched fitness, evaluation budget, result record.
+
+Every optimiser minimises a *batched* fitness (lower is better): a callable taking candidates of
+shape (N, D) and returning N fitness values, e.g. the paper's J of equation (15) for N parameter
+vectors a11..a62. The fitness is the expensive part, so every evaluated candidate is counted by an
+:class:`EvaluationCounter`, which also enforces an optional evaluation budget.
+
+Conventions shared by all methods in this package (see docs/optimisers.md):
+
+* Bounds: the initial population is uniform in the box [lower, upper]; after every move each
+  coordinate is clipped into [lower, upper] (:func:`clip_to_bounds`). Clipping puts probability
+  mass exactly on the bounds: a pigeon pushed beyond a bound sits on it until a later move brings
+  it back inside.
+* Randomness: one ``numpy.random.default_rng(seed)`` per run, so the same seed gives a
+  bit-identical result.
+* Budget: an iteration limit (the paper's N_cm), an evaluation limit, or both; the run stops at
+  whichever comes first (:class:`Budget`).
+"""
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+#: Candidates (N, D) -> fitness (N,), lower is better.
+BatchFitness = Callable[[np.ndarray], np.ndarray]
+#: ``callback(iteration, best_fitness, evaluations)``; a true return value requests a stop.
+ProgressCallback = Callable[[int, float, int], Optional[bool]]
+
+MESSAGE_ITERATIONS = 'iteration limit reached'
+MESSAGE_BUDGET = 'evaluation budget exhausted'
+MESSAGE_CALLBACK = 'stopped by callback'
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Stopping budget: iterations (the paper's N_cm), fitness evaluations, or both.
+
+    The run stops at whichever limit is reached first. At least one limit must be given.
+    """
+
+    iterations: Optional[int] = 50
+    max_evaluations: Optional[int] = None
+
+    def __post_init__(self):
+        if self.iterations is None and self.max_evaluations is None:
+            raise ValueError('give iterations, max_evaluations or both')
+        if self.iterations is not None and int(self.iterations) < 0:
+            raise ValueError('iterations must be >= 0')
+        if self.max_evaluations is not None and int(self.max_evaluations) < 1:
+            raise ValueError('max_evaluations must be >= 1')
+
+
+@dataclass
+class OptimisationResult:
+    """Outcome of one optimiser run.
+
+    ``history_iteration[k]`` is the best-so-far fitness after initialisation (k = 0) and after
+    iteration k; ``history_evaluations[k]`` is the cumulative number of evaluated candidates at
+    the same points, so both have length ``iterations + 1``. An iteration cut short by the
+    evaluation budget still counts as an iteration.
+    """
+
+    algorithm: str
+    best_parameters: np.ndarray
+    best_fitness: float
+    history_iteration: np.ndarray
+    history_evaluations: np.ndarray
+    evaluations: int
+    iterations: int
+    converged: Optional[bool] = None
+    message: str = ''
+    info: dict = field(default_factory=dict)
+
+
+class EvaluationCounter:
+    """Wrap a batched fitness, count every evaluated candidate and enforce a budget.
+
+    Budget rule: when a batch of N candidates would exceed ``max_evaluations`` with r < N
+    evaluations left, only the first r rows are evaluated and the remaining rows get fitness
+    +inf ("not evaluated"); :attr:`exhausted` is then true and the optimiser stops after finishing
+    the bookkeeping of that batch. Since every acceptance test of this package is a comparison
+    with the current fitness, a +inf trial is never accepted. Non-finite (NaN) fitness values
+    returned by the wrapped function, e.g. from a diverging simulation, are also mapped to +inf.
+    """
+
+    def __init__(self, fitness: BatchFitness, dimensions: int,
+                 max_evaluations: Optional[int] = None):
+        """Wrap ``fitness`` for candidates of ``dimensions`` parameters."""
+        if max_evaluations is not None and int(max_evaluations) < 1:
+            raise ValueError('max_evaluations must be >= 1')
+        self.fitness = fitness
+        self.dimensions = int(dimensions)
+        self.max_evaluations = None if max_evaluations is None else int(max_evaluations)
+        self.evaluations = 0
+        self.batches = 0
+        self.truncated = False
+
+    @property
+    def remaining(self) -> Optional[int]:
+        """Return the number of evaluations left, or None without a budget."""
+        if self.max_evaluations is None:
+            return None
+        return self.max_evaluations - self.evaluations
+
+    @property
+    def exhausted(self) -> bool:
+        """Return True once the evaluation budget is used up."""
+        return self.max_evaluations is not None and self.evaluations >= self.max_evaluations
+
+    def __call__(self, candidates: np.ndarray) -> np.ndarray:
+        """Evaluate candidates (N, D) within the budget; return fitness (N,), +inf if skipped."""
+        candidates = np.asarray(candidates, dtype=float)
+        if candidates.ndim != 2 or candidates.shape[1] != self.dimensions:
+            raise ValueError(f'candidates must have shape (N, {self.dimensions}), '
+                             f'got {candidates.shape}')
+        n = candidates.shape[0]
+        result = np.full(n, np.inf)
+        n_eval = n if self.max_evaluations is None else max(0, min(n, self.remaining))
+        self.truncated = self.truncated or n_eval < n
+        if n_eval == 0:
+            return result
+        values = np.asarray(self.fitness(candidates[:n_eval]), dtype=float).reshape(-1)
+        if values.shape != (n_eval,):
+            raise ValueError(f'fitness returned shape {values.shape}, expected ({n_eval},)')
+        result[:n_eval] = np.where(np.isnan(values), np.inf, values)
+        self.evaluations += n_eval
+        self.batches += 1
+        return result
+
+
+class ProgressLog:
+    """Record the best-so-far history and forward progress to the user callback."""
+
+    def __init__(self, counter: EvaluationCounter, callback: Optional[ProgressCallback] = None):
+        """Log progress of a run whose evaluations are counted by ``counter``."""
+        self.counter = counter
+        self.callback = callback
+        self.fitness = []
+        self.evaluations = []
+
+    def record(self, iteration: int, best_fitness: float) -> bool:
+        """Append a history point; return True if the callback asked to stop."""
+        self.fitness.append(float(best_fitness))
+        self.evaluations.append(int(self.counter.evaluations))
+        if self.callback is None:
+            return False
+        return bool(self.callback(int(iteration), float(best_fitness),
+                                  int(self.counter.evaluations)))
+
+    def result(self, algorithm, best_parameters, best_fitness, message, converged=None,
+               info=None) -> OptimisationResult:
+        """Build the :class:`OptimisationResult` of the run."""
+        return OptimisationResult(
+            algorithm=algorithm,
+            best_parameters=np.array(best_parameters, dtype=float),
+            best_fitness=float(best_fitness),
+            history_iteration=np.array(self.fitness, dtype=float),
+            history_evaluations=np.array(self.evaluations, dtype=np.int64),
+            evaluations=int(self.counter.evaluations),
+            iterations=len(self.fitness) - 1,
+            converged=converged,
+            message=message,
+            info={} if info is None else info,
+        )
+
+
+def check_bounds(lower, upper):
+    """Return the bounds as float arrays (D,) after checking lower <= upper, both finite."""
+    lower = np.asarray(lower, dtype=float).reshape(-1)
+    upper = np.asarray(upper, dtype=float).reshape(-1)
+    if lower.shape != upper.shape or lower.size == 0:
+        raise ValueError('lower and upper must be non-empty and of equal length')
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+        raise ValueError('bounds must be finite')
+    if np.any(lower > upper):
+        raise ValueError('lower bound above upper bound')
+    return lower, upper
+
+
+def check_population(population, minimum=1):
+    """Return ``population`` as int after checking it is at least ``minimum``."""
+    population = int(population)
+    if population < minimum:
+        raise ValueError(f'population must be >= {minimum}')
+    return population
+
+
+def clip_to_bounds(candidates, lower, upper):
+    """Clip every coordinate into [lower, upper] (the bounds rule of all methods here)."""
+    return np.clip(candidates, lower, upper)
+
+
+def initial_population(rng, lower, upper, population, initial=None):
+    """Draw ``population`` candidates uniformly in the box; ``initial`` (D,) replaces row 0.
+
+    ``initial`` is the warm start (e.g. the estimate of the previous telemetry window); it is
+    clipped into the box.
+    """
+    candidates = rng.uniform(lower, upper, size=(population, lower.size))
+    if initial is not None:
+        initial = np.asarray(initial, dtype=float).reshape(-1)
+        if initial.shape != lower.shape:
+            raise ValueError(f'initial must have shape {lower.shape}')
+        candidates[0] = clip_to_bounds(initial, lower, upper)
+    return candidates
+
+
+def stop_message(counter, iteration, limit, budget_only, stop_requested):
+    """Return why a run must stop before its next iteration, or None to go on.
+
+    ``limit`` is the iteration limit in force (None for none). The budget message wins when a
+    batch was cut short by the budget, or when the budget is used up and no explicit iteration
+    limit was reached.
+    """
+    if counter.truncated or (counter.exhausted and (
+            budget_only or limit is None or iteration < limit)):
+        return MESSAGE_BUDGET
+    if limit is not None and iteration >= limit:
+        return MESSAGE_ITERATIONS
+    if stop_requested:
+        return MESSAGE_CALLBACK
+    return None
+
+
+def iteration_limit(iterations, max_evaluations):
+    """Validate a budget; return the iteration limit (None means: until the budget is used)."""
+    Budget(iterations, max_evaluations)
+    return None if iterations is None else int(iterations)

@@ -1,0 +1,275 @@
+"""Strong baselines: SciPy's differential evolution, output-error Levenberg-Marquardt, Cramer-Rao.
+
+* :func:`scipy_de` runs ``scipy.optimize.differential_evolution`` (best1bin) on the batched
+  fitness with an exact population size and an evaluation budget.
+* :func:`output_error_lm` is the classical flight-test output-error method: Levenberg-Marquardt
+  (MINPACK through ``scipy.optimize.least_squares(method='lm')``) on the weighted output-error
+  residual vector r(theta), from several random starts, fitness ||r||^2 (the caller defines r so
+  that ||r||^2 equals the paper's J of eq. (15)).
+* :func:`cramer_rao` turns the Jacobian at the solution into standard errors
+  sigma^2 (J^T J)^-1 with sigma^2 = ||r||^2 / (m - p).
+"""
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from scipy import optimize
+
+from .base import (MESSAGE_BUDGET, MESSAGE_CALLBACK, MESSAGE_ITERATIONS, EvaluationCounter,
+                   OptimisationResult, ProgressLog, check_bounds, check_population,
+                   initial_population, iteration_limit)
+
+
+def scipy_de_generations(population, iterations, max_evaluations):
+    """Return SciPy's ``maxiter`` so that population * (1 + maxiter) <= max_evaluations."""
+    limits = []
+    if iterations is not None:
+        limits.append(int(iterations))
+    if max_evaluations is not None:
+        generations = int(max_evaluations) // int(population) - 1
+        if generations < 0:
+            raise ValueError('scipy_de needs max_evaluations >= population')
+        limits.append(generations)
+    return min(limits)
+
+
+def scipy_de(fitness, lower, upper, *, seed, population=50, iterations=50, max_evaluations=None,
+             initial=None, callback=None, strategy='best1bin', mutation=(0.5, 1.0),
+             recombination=0.7, tol=0.0, atol=0.0):
+    """Minimise a batched fitness with ``scipy.optimize.differential_evolution``.
+
+    SciPy's defaults (best1bin, dithered F in [0.5, 1), CR = 0.7) except: ``polish=False`` (no
+    L-BFGS-B evaluations), ``vectorized=True`` with ``updating='deferred'`` (one batched call per
+    generation; SciPy passes x as (D, S), transposed here), ``init`` an explicit uniform
+    population of exactly ``population`` members (row 0 = ``initial`` if given) and
+    ``tol = atol = 0`` so the run uses its whole budget like the other methods. ``maxiter`` is
+    the largest number of generations that keeps population * (1 + maxiter) within
+    ``max_evaluations`` (and within ``iterations``); the rest of the budget is left unused.
+    The generator that draws the initial population is passed on as SciPy's ``rng``. SciPy keeps
+    trials in the box by redrawing out-of-range coordinates uniformly, not by clipping. The
+    evaluation count is counted here (SciPy's ``nfev`` counts vectorised calls, not candidates).
+    """
+    lower, upper = check_bounds(lower, upper)
+    population = check_population(population, 5)
+    iteration_limit(iterations, max_evaluations)
+    maxiter = scipy_de_generations(population, iterations, max_evaluations)
+    dims = lower.size
+    rng = np.random.default_rng(seed)
+    counter = EvaluationCounter(fitness, dims, max_evaluations)
+    log = ProgressLog(counter, callback)
+    init = initial_population(rng, lower, upper, population, initial)
+    stopped_by_user = []
+
+    def vectorised(x):
+        # SciPy sends (D, S); the first call is the initial population.
+        values = counter(np.asarray(x, dtype=float).T)
+        if not log.fitness:
+            stopped_by_user.append(log.record(0, np.min(values)))
+        return values
+
+    def on_generation(intermediate_result):
+        requested = log.record(intermediate_result.nit, intermediate_result.fun)
+        stopped_by_user.append(requested)
+        return requested
+
+    bounds = optimize.Bounds(lower, upper)
+    result = optimize.differential_evolution(
+        vectorised, bounds, strategy=strategy, maxiter=maxiter, popsize=1, tol=tol, atol=atol,
+        mutation=mutation, recombination=recombination, rng=rng, callback=on_generation,
+        polish=False, init=init, updating='deferred', vectorized=True)
+
+    message = str(result.message)
+    if any(stopped_by_user):
+        message = MESSAGE_CALLBACK
+    elif counter.exhausted:
+        message = MESSAGE_BUDGET
+    elif result.nit >= maxiter:
+        message = MESSAGE_ITERATIONS
+    return log.result('scipy_de', result.x, result.fun, message,
+                      converged=bool(result.success),
+                      info={'scipy_message': str(result.message), 'maxiter': maxiter,
+                            'scipy_nit': int(result.nit)})
+
+
+@dataclass
+class LeastSquaresResult(OptimisationResult):
+    """Output-error result: the optimisation record plus the quantities at the solution.
+
+    ``jacobian`` (m, p) and ``residual`` (m,) are at ``best_parameters`` (``jacobian`` is None
+    when the best start was cut by the budget before its final Jacobian); ``outside_bounds``
+    tells whether the unbounded LM estimate left the box, ``outside_mask`` (p,) which parameters.
+    """
+
+    jacobian: Optional[np.ndarray] = None
+    residual: Optional[np.ndarray] = None
+    outside_bounds: bool = False
+    outside_mask: Optional[np.ndarray] = None
+    start_fitness: Optional[np.ndarray] = None
+
+
+class _BudgetExhausted(Exception):
+    """Raised inside the residual wrapper to stop LM when the budget is used up."""
+
+
+class _CountedResidual:
+    """Count residual calls (including finite-difference Jacobian calls) and keep the best."""
+
+    def __init__(self, residual, max_evaluations, nonfinite_residual):
+        self.residual = residual
+        self.max_evaluations = max_evaluations
+        self.nonfinite_residual = nonfinite_residual
+        if max_evaluations is not None and int(max_evaluations) < 1:
+            raise ValueError('max_evaluations must be >= 1')
+        self.evaluations = 0
+        self.first_fitness = None
+        self.reset()
+
+    @property
+    def exhausted(self):
+        return self.max_evaluations is not None and self.evaluations >= self.max_evaluations
+
+    def reset(self):
+        self.best_x, self.best_r, self.best_f = None, None, np.inf
+
+    def __call__(self, x):
+        if self.max_evaluations is not None and self.evaluations >= self.max_evaluations:
+            raise _BudgetExhausted
+        r = np.asarray(self.residual(np.array(x, dtype=float)), dtype=float).reshape(-1)
+        self.evaluations += 1
+        r = np.where(np.isfinite(r), r, self.nonfinite_residual)
+        f = float(r @ r)
+        if self.first_fitness is None:
+            self.first_fitness = f
+        if f < self.best_f:
+            self.best_x, self.best_r, self.best_f = np.array(x, dtype=float), r, f
+        return r
+
+
+def output_error_lm(residual, lower, upper, *, seed, starts=5, max_nfev_per_start=None,
+                    max_evaluations=None, initial=None, callback=None, ftol=1e-8, xtol=1e-8,
+                    gtol=1e-8, nonfinite_residual=1e10):
+    """Fit parameters by output-error Levenberg-Marquardt from ``starts`` random starts.
+
+    ``residual(theta)`` returns the weighted residual vector r (m,) for one parameter vector
+    (p,), m >= p. Each start is uniform in [lower, upper] (start 0 is ``initial`` if given) and
+    runs ``least_squares(method='lm', x_scale='jac')`` with a 2-point finite-difference Jacobian;
+    ``max_nfev_per_start`` limits the function calls of one start *excluding* the Jacobian calls
+    (SciPy >= 1.16 meaning; None = 100 p). The best start (smallest fitness ||r||^2) is kept.
+
+    Every residual call is counted, Jacobian calls included. ``max_evaluations`` is enforced
+    exactly: when it is reached LM is interrupted and the best point evaluated by that start is
+    used. Non-finite residual entries (a diverged simulation) are replaced by
+    ``nonfinite_residual`` so LM rejects such steps. The LM estimate is unbounded; the result
+    says whether it left the box. ``callback(start, best_fitness, evaluations)`` is called after
+    every start and may return True to stop. Returns a :class:`LeastSquaresResult` whose
+    ``iterations`` counts the starts run; the history point 0 is the fitness of the first
+    evaluated point.
+    """
+    lower, upper = check_bounds(lower, upper)
+    starts = check_population(starts, 1)
+    rng = np.random.default_rng(seed)
+    x_starts = initial_population(rng, lower, upper, starts, initial)
+    wrapped = _CountedResidual(residual, max_evaluations, nonfinite_residual)
+    log = ProgressLog(wrapped, callback)
+
+    best = None
+    start_fitness = []
+    message = 'all starts done'
+    for k, x0 in enumerate(x_starts):
+        wrapped.reset()
+        try:
+            res = optimize.least_squares(wrapped, x0, method='lm', x_scale='jac',
+                                         max_nfev=max_nfev_per_start, ftol=ftol, xtol=xtol,
+                                         gtol=gtol)
+            candidate = {'x': np.array(res.x), 'r': np.array(res.fun),
+                         'f': float(res.fun @ res.fun), 'jac': np.array(res.jac),
+                         'success': bool(res.success), 'message': str(res.message)}
+        except _BudgetExhausted:
+            candidate = None
+            if wrapped.best_x is not None:
+                candidate = {'x': wrapped.best_x, 'r': wrapped.best_r, 'f': wrapped.best_f,
+                             'jac': None, 'success': False, 'message': MESSAGE_BUDGET}
+        if candidate is not None:
+            start_fitness.append(candidate['f'])
+            if best is None or candidate['f'] < best['f']:
+                best = candidate
+        if k == 0:
+            # History point 0: the first evaluated point (the first start).
+            log.fitness.append(wrapped.first_fitness)
+            log.evaluations.append(1)
+        stop = log.record(k + 1, best['f'])
+        if wrapped.exhausted:
+            message = MESSAGE_BUDGET
+            break
+        if stop:
+            message = MESSAGE_CALLBACK
+            break
+
+    outside = (best['x'] < lower) | (best['x'] > upper)
+    base = log.result('output_error_lm', best['x'], best['f'], message,
+                      converged=best['success'], info={'lm_message': best['message']})
+    return LeastSquaresResult(**vars(base), jacobian=best['jac'], residual=best['r'],
+                              outside_bounds=bool(np.any(outside)), outside_mask=outside,
+                              start_fitness=np.array(start_fitness))
+
+
+@dataclass
+class CramerRaoResult:
+    """Cramer-Rao bounds of an output-error estimate.
+
+    ``standard_errors`` (p,) is inf for parameters with a component in the numerical null space
+    of J (not determined by the window); ``covariance`` and ``correlation`` (p, p) are NaN in
+    their rows and columns. ``singular_values`` of J, descending; ``condition_number`` =
+    s_max / s_min (inf when rank deficient); ``rank``; ``sigma2`` the residual variance.
+    """
+
+    standard_errors: np.ndarray
+    covariance: np.ndarray
+    correlation: np.ndarray
+    singular_values: np.ndarray
+    condition_number: float
+    rank: int
+    sigma2: float
+    determined: np.ndarray
+
+
+def cramer_rao(jacobian, residual, dof=None, rcond=None, null_tolerance=1e-8):
+    """Return Cramer-Rao standard errors sigma^2 (J^T J)^-1 via the SVD of J (m, p).
+
+    sigma^2 = ||r||^2 / dof with dof = m - p by default (output error with unknown, equal noise
+    variance after weighting). Singular values below ``rcond * s_max`` (default
+    max(m, p) * machine epsilon) span the null space; a parameter whose unit vector has a
+    null-space component above ``null_tolerance`` is undetermined: infinite standard error.
+    """
+    jac = np.asarray(jacobian, dtype=float)
+    r = np.asarray(residual, dtype=float).reshape(-1)
+    m, p = jac.shape
+    if dof is None:
+        dof = m - p
+    if dof <= 0:
+        raise ValueError('need more residuals than parameters (dof > 0)')
+    sigma2 = float(r @ r) / dof
+    _, s, vt = np.linalg.svd(jac, full_matrices=True)
+    if rcond is None:
+        rcond = max(m, p) * np.finfo(float).eps
+    s_full = np.zeros(p)
+    s_full[:s.size] = s
+    keep = s_full > rcond * (s_full[0] if p else 0.0)
+    rank = int(np.count_nonzero(keep))
+    v = vt.T
+    null_basis = v[:, ~keep]
+    determined = np.linalg.norm(null_basis, axis=1) <= null_tolerance
+    v_kept = v[:, keep]
+    covariance = sigma2 * (v_kept / s_full[keep] ** 2) @ v_kept.T
+    covariance[~determined, :] = np.nan
+    covariance[:, ~determined] = np.nan
+    variances = np.where(determined, np.diag(covariance), np.inf)
+    standard_errors = np.sqrt(variances)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        correlation = covariance / np.outer(standard_errors, standard_errors)
+    correlation[~determined, :] = np.nan
+    correlation[:, ~determined] = np.nan
+    condition = float(s_full[0] / s_full[-1]) if rank == p and p else np.inf
+    return CramerRaoResult(standard_errors=standard_errors, covariance=covariance,
+                           correlation=correlation, singular_values=s, condition_number=condition,
+                           rank=rank, sigma2=sigma2, determined=determined)

@@ -1,0 +1,382 @@
+"""The topic contract: names, types, QoS and conversions between arrays and ROS 2 messages.
+
+Only standard ``common_interfaces`` types are used, so any ROS 2 tool can read the topics:
+named vectors travel as ``sensor_msgs/msg/JointState`` (``name`` and ``position`` are parallel
+arrays; the names are always carried in the message and readers look values up by name), solver
+status as ``diagnostic_msgs/msg/DiagnosticArray``. Every message is stamped with simulation time.
+See ``docs/topics.md`` for the table of topics, rates, field names and units.
+
+This module imports ROS message packages and :mod:`rclpy.qos` but never creates a node.
+"""
+import array
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from reentry_id_ros.core.parameters import N_PARAMETERS, PARAMETER_NAMES
+from reentry_id_ros.core.telemetry import INPUT_NAMES, STATE_NAMES, WIND_NAMES
+
+# --- topic names -----------------------------------------------------------------------------
+STATES_TOPIC = '/reentry/states'
+CONTROLS_TOPIC = '/reentry/controls'
+WIND_TOPIC = '/reentry/wind'
+TRUTH_PARAMETERS_TOPIC = '/reentry/truth_parameters'
+ESTIMATED_PARAMETERS_TOPIC = '/reentry/estimated_parameters'
+STATUS_TOPIC = '/reentry/identifier/status'
+CLOCK_TOPIC = '/clock'
+
+#: Name of the extra entry that carries the window's best fitness (eq. (15)) in an estimate.
+FITNESS_NAME = 'fitness'
+ESTIMATE_NAMES = PARAMETER_NAMES + (FITNESS_NAME,)
+
+#: Name of the single DiagnosticStatus in every status message.
+STATUS_NAME = 'reentry_identifier'
+#: Keys the identifier puts in its status (per-kind rejection counts follow as
+#: ``rejected_<kind>`` with the kinds of :data:`MESSAGE_ERROR_KINDS`).
+STATUS_KEYS = ('window', 'window_start', 'window_end', 'algorithm', 'fitness', 'evaluations',
+               'latency_s', 'backlog', 'dropped_windows', 'rejected_samples')
+
+#: ROS type name ('pkg/msg/Type') of each topic.
+TOPIC_TYPES = {
+    STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    CONTROLS_TOPIC: 'sensor_msgs/msg/JointState',
+    WIND_TOPIC: 'sensor_msgs/msg/JointState',
+    TRUTH_PARAMETERS_TOPIC: 'sensor_msgs/msg/JointState',
+    ESTIMATED_PARAMETERS_TOPIC: 'sensor_msgs/msg/JointState',
+    STATUS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+    CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
+}
+#: Message class of each topic.
+TOPIC_CLASSES = {
+    STATES_TOPIC: JointState,
+    CONTROLS_TOPIC: JointState,
+    WIND_TOPIC: JointState,
+    TRUTH_PARAMETERS_TOPIC: JointState,
+    ESTIMATED_PARAMETERS_TOPIC: JointState,
+    STATUS_TOPIC: DiagnosticArray,
+    CLOCK_TOPIC: Clock,
+}
+
+# --- QoS -------------------------------------------------------------------------------------
+# (history, depth, reliability, durability) of each topic.
+#  * Telemetry: reliable, volatile, keep_last 1000 = 30 s of samples at 33.3 Hz (h = 0.03 s),
+#    so a subscriber that stalls for a while loses nothing.
+#  * Truth parameters: published once; transient_local depth 1 latches it for late joiners
+#    (a subscriber must also ask for transient_local to receive the latched sample).
+#  * Estimates and status: one per identification window; volatile with depth 100 so a
+#    recorder or plotter that stalls keeps every window rather than only the latest.
+#  * /clock: rclpy's TimeSource subscribes with best effort, depth 1 (rclpy/time_source.py);
+#    a reliable publisher matches both that and default (reliable) subscribers, so the
+#    publisher offers reliable, volatile, keep_last 1.
+_QOS = {
+    STATES_TOPIC: (HistoryPolicy.KEEP_LAST, 1000, ReliabilityPolicy.RELIABLE,
+                   DurabilityPolicy.VOLATILE),
+    CONTROLS_TOPIC: (HistoryPolicy.KEEP_LAST, 1000, ReliabilityPolicy.RELIABLE,
+                     DurabilityPolicy.VOLATILE),
+    WIND_TOPIC: (HistoryPolicy.KEEP_LAST, 1000, ReliabilityPolicy.RELIABLE,
+                 DurabilityPolicy.VOLATILE),
+    TRUTH_PARAMETERS_TOPIC: (HistoryPolicy.KEEP_LAST, 1, ReliabilityPolicy.RELIABLE,
+                             DurabilityPolicy.TRANSIENT_LOCAL),
+    ESTIMATED_PARAMETERS_TOPIC: (HistoryPolicy.KEEP_LAST, 100, ReliabilityPolicy.RELIABLE,
+                                 DurabilityPolicy.VOLATILE),
+    STATUS_TOPIC: (HistoryPolicy.KEEP_LAST, 100, ReliabilityPolicy.RELIABLE,
+                   DurabilityPolicy.VOLATILE),
+    CLOCK_TOPIC: (HistoryPolicy.KEEP_LAST, 1, ReliabilityPolicy.RELIABLE,
+                  DurabilityPolicy.VOLATILE),
+}
+
+
+def qos_profile(topic):
+    """Return a new :class:`rclpy.qos.QoSProfile` for contract topic ``topic`` (else KeyError)."""
+    try:
+        history, depth, reliability, durability = _QOS[topic]
+    except KeyError:
+        raise KeyError(f'{topic!r} is not a topic of the reentry_id contract') from None
+    return QoSProfile(history=history, depth=depth, reliability=reliability,
+                      durability=durability)
+
+
+def _duration_yaml(duration, indent):
+    ns = duration.nanoseconds if isinstance(duration, Duration) else int(duration)
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return f'{indent}  sec: {sec}\n{indent}  nsec: {nsec}\n'
+
+
+def offered_qos_profiles_yaml(profiles):
+    """Return the ``offered_qos_profiles`` YAML text of one QoSProfile or a list of them.
+
+    The layout is that of rosbag2's channel metadata: a YAML list, one mapping per publisher,
+    with the keys history, depth, reliability, durability, deadline, lifespan, liveliness,
+    liveliness_lease_duration, avoid_ros_namespace_conventions. Policies are written in the
+    numeric (rmw enum) form that rosbag2 decodes for metadata version <= 8; bag.py pins that
+    version with a 'rosbag2' metadata record (see ``BagWriter``). Durations are {sec, nsec}.
+    """
+    if isinstance(profiles, QoSProfile):
+        profiles = [profiles]
+    parts = []
+    for p in profiles:
+        parts.append(
+            f'- history: {int(p.history)}\n'
+            f'  depth: {int(p.depth)}\n'
+            f'  reliability: {int(p.reliability)}\n'
+            f'  durability: {int(p.durability)}\n'
+            f'  deadline:\n{_duration_yaml(p.deadline, "  ")}'
+            f'  lifespan:\n{_duration_yaml(p.lifespan, "  ")}'
+            f'  liveliness: {int(p.liveliness)}\n'
+            f'  liveliness_lease_duration:\n{_duration_yaml(p.liveliness_lease_duration, "  ")}'
+            f'  avoid_ros_namespace_conventions: '
+            f'{"true" if p.avoid_ros_namespace_conventions else "false"}\n')
+    return ''.join(parts)
+
+
+def qos_yaml(topic):
+    """Return the ``offered_qos_profiles`` YAML of ``topic``'s contract QoS."""
+    return offered_qos_profiles_yaml(qos_profile(topic))
+
+
+# --- time ------------------------------------------------------------------------------------
+_NS = 1_000_000_000
+
+
+def time_to_ns(t):
+    """Convert simulation time ``t`` (s, float or array) to integer nanoseconds (rounded)."""
+    if np.ndim(t) == 0:
+        return int(round(float(t) * 1e9))
+    return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+
+
+def ns_to_time(ns):
+    """Convert integer nanoseconds (int or int64 array) to simulation time in s."""
+    if np.ndim(ns) == 0:
+        return int(ns) / 1e9
+    return np.asarray(ns, dtype=np.int64) / 1e9
+
+
+def time_to_stamp(t):
+    """Convert simulation time ``t`` (s) to a ``builtin_interfaces/Time`` at ns resolution.
+
+    Goes through integer nanoseconds, so ``t = k * 0.03`` maps to exactly ``k * 30_000_000`` ns
+    and ``stamp_to_time`` gives back the double nearest to that value.
+    """
+    sec, nanosec = divmod(time_to_ns(t), _NS)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_to_ns(stamp):
+    """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return stamp.sec * _NS + stamp.nanosec
+
+
+def stamp_to_time(stamp):
+    """Convert a ``builtin_interfaces/Time`` to simulation time in s."""
+    return (stamp.sec * _NS + stamp.nanosec) / 1e9
+
+
+# --- errors ----------------------------------------------------------------------------------
+#: The kinds of :class:`MessageError`.
+MESSAGE_ERROR_KINDS = ('length_mismatch', 'missing_name', 'unknown_name', 'duplicate_name',
+                       'non_finite')
+
+
+class MessageError(ValueError):
+    """A received named vector that cannot be used; ``kind`` is one of MESSAGE_ERROR_KINDS.
+
+    length_mismatch: ``len(name) != len(position)`` (or of the field read);
+    missing_name: an expected name is absent; unknown_name: the message carries a name that is
+    not expected; duplicate_name: a name occurs twice; non_finite: a value is NaN or inf.
+    """
+
+    def __init__(self, kind, detail):
+        if kind not in MESSAGE_ERROR_KINDS:
+            raise ValueError(f'unknown MessageError kind {kind!r}')
+        super().__init__(f'{kind}: {detail}')
+        self.kind = kind
+        self.detail = detail
+
+
+# --- array -> message ------------------------------------------------------------------------
+def _doubles(values):
+    """Return ``values`` as an ``array('d')`` (the fast path of the generated field setters)."""
+    out = array.array('d')
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
+def _named_vector_msg(t, names, values, expected_length):
+    values = np.asarray(values, dtype=np.float64).ravel()
+    if values.size != expected_length:
+        raise ValueError(f'expected {expected_length} values, got {values.size}')
+    msg = JointState()
+    msg.header.stamp = time_to_stamp(t)
+    msg.name = list(names)
+    msg.position = _doubles(values)
+    return msg
+
+
+def states_msg(t, x):
+    """Return the JointState for state vector ``x`` (order and units of STATE_NAMES) at ``t``."""
+    return _named_vector_msg(t, STATE_NAMES, x, len(STATE_NAMES))
+
+
+def controls_msg(t, u):
+    """Return the JointState for surface deflections ``u`` (elevator, aileron, rudder; deg)."""
+    return _named_vector_msg(t, INPUT_NAMES, u, len(INPUT_NAMES))
+
+
+def wind_msg(t, w):
+    """Return the JointState for the wind truth ``w`` (order and units of WIND_NAMES)."""
+    return _named_vector_msg(t, WIND_NAMES, w, len(WIND_NAMES))
+
+
+def parameters_msg(t, params, fitness=None, std=None):
+    """Return the JointState for parameters a11..a62 (eq. (4)), optionally with fitness and std.
+
+    ``position`` holds the 16 values, followed by the fitness (eq. (15)) when given, under the
+    name 'fitness'. ``effort`` holds the 1-sigma standard error of each parameter (NaN where
+    unavailable, NaN for the fitness entry) when ``std`` is given, else it is empty.
+    ``t`` is the stamp: the window end for an estimate, the first sample for the truth.
+    """
+    params = np.asarray(params, dtype=np.float64).ravel()
+    if params.size != N_PARAMETERS:
+        raise ValueError(f'expected {N_PARAMETERS} parameters, got {params.size}')
+    names = PARAMETER_NAMES if fitness is None else ESTIMATE_NAMES
+    values = params if fitness is None else np.append(params, float(fitness))
+    msg = JointState()
+    msg.header.stamp = time_to_stamp(t)
+    msg.name = list(names)
+    msg.position = _doubles(values)
+    if std is not None:
+        std = np.asarray(std, dtype=np.float64).ravel()
+        if std.size != N_PARAMETERS:
+            raise ValueError(f'expected {N_PARAMETERS} standard errors, got {std.size}')
+        msg.effort = _doubles(std if fitness is None else np.append(std, np.nan))
+    return msg
+
+
+def _status_value(value):
+    if value is None:
+        return ''
+    if isinstance(value, (bool, np.bool_)):
+        return 'true' if value else 'false'
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, np.integer):
+        return str(int(value))
+    return str(value)
+
+
+def status_msg(t, fields, level=DiagnosticStatus.OK, message=''):
+    """Return a DiagnosticArray with one DiagnosticStatus 'reentry_identifier' at time ``t``.
+
+    ``fields`` maps keys (see STATUS_KEYS) to values; floats are written with ``repr`` so they
+    read back exactly, booleans as 'true'/'false', None as ''. ``level`` is a DiagnosticStatus
+    level (bytes, or an int 0..3).
+    """
+    if isinstance(level, int):
+        level = bytes([level])
+    status = DiagnosticStatus(level=level, name=STATUS_NAME, message=str(message))
+    status.values = [KeyValue(key=str(k), value=_status_value(v)) for k, v in fields.items()]
+    msg = DiagnosticArray()
+    msg.header.stamp = time_to_stamp(t)
+    msg.status = [status]
+    return msg
+
+
+def status_fields(msg):
+    """Return the key/values of the 'reentry_identifier' status in ``msg`` as a str dict."""
+    for status in msg.status:
+        if status.name == STATUS_NAME:
+            return {kv.key: kv.value for kv in status.values}
+    raise MessageError('missing_name', f'no DiagnosticStatus named {STATUS_NAME!r}')
+
+
+def clock_msg(t):
+    """Return the ``rosgraph_msgs/Clock`` for simulation time ``t`` (s)."""
+    return Clock(clock=time_to_stamp(t))
+
+
+# --- message -> array ------------------------------------------------------------------------
+_index_cache = {}
+
+
+def _name_index(names, expected_names, optional_names=()):
+    """Return indices into ``names`` of each expected name then each optional one (-1: absent).
+
+    Raises MessageError for duplicate, unknown or missing names. Results are cached per
+    (names, expected, optional) so the steady state costs one tuple and one dict lookup.
+    """
+    key = (tuple(names), expected_names, optional_names)
+    index = _index_cache.get(key)
+    if index is not None:
+        return index
+    names = key[0]
+    position = {}
+    for i, name in enumerate(names):
+        if name in position:
+            raise MessageError('duplicate_name', f'{name!r} occurs more than once')
+        position[name] = i
+    allowed = set(expected_names) | set(optional_names)
+    unknown = [n for n in names if n not in allowed]
+    if unknown:
+        raise MessageError('unknown_name', f'unexpected name(s) {unknown}')
+    missing = [n for n in expected_names if n not in position]
+    if missing:
+        raise MessageError('missing_name', f'missing name(s) {missing}')
+    index = np.array([position[n] for n in expected_names]
+                     + [position.get(n, -1) for n in optional_names], dtype=np.intp)
+    if len(_index_cache) > 256:
+        _index_cache.clear()
+    _index_cache[key] = index
+    return index
+
+
+def _field_values(msg, field, n_names):
+    data = getattr(msg, field)
+    if isinstance(data, array.array) and data.typecode == 'd':
+        values = np.frombuffer(data, dtype=np.float64)
+    else:
+        values = np.asarray(data, dtype=np.float64)
+    if values.size != n_names:
+        raise MessageError('length_mismatch',
+                           f'{n_names} names but {values.size} values in {field!r}')
+    return values
+
+
+def read_named_vector(msg, expected_names, field='position', allow_non_finite=False):
+    """Return the values of ``expected_names`` from a JointState, looked up by name.
+
+    The order of the names in the message may differ from ``expected_names``; the result is in
+    the order of ``expected_names`` (a new float64 array). Raises :class:`MessageError` of kind
+    length_mismatch, duplicate_name, unknown_name, missing_name or non_finite.
+    """
+    expected_names = tuple(expected_names)
+    values = _field_values(msg, field, len(msg.name))
+    index = _name_index(msg.name, expected_names)
+    out = values[index]
+    if not allow_non_finite and not np.isfinite(out).all():
+        bad = [expected_names[i] for i in np.flatnonzero(~np.isfinite(out))]
+        raise MessageError('non_finite', f'non-finite value(s) for {bad}')
+    return out
+
+
+def read_parameters(msg):
+    """Return ``(params, fitness, std)`` from a parameters JointState (see parameters_msg).
+
+    ``fitness`` is None when the message has no 'fitness' entry; ``std`` is None when
+    ``effort`` is empty (NaN entries are kept: unavailable standard errors).
+    """
+    values = _field_values(msg, 'position', len(msg.name))
+    index = _name_index(msg.name, PARAMETER_NAMES, (FITNESS_NAME,))
+    params = values[index[:N_PARAMETERS]]
+    fitness = None if index[-1] < 0 else float(values[index[-1]])
+    if not np.isfinite(params).all() or (fitness is not None and not np.isfinite(fitness)):
+        raise MessageError('non_finite', 'non-finite parameter or fitness value')
+    std = None
+    if len(msg.effort):
+        std = _field_values(msg, 'effort', len(msg.name))[index[:N_PARAMETERS]]
+    return params, fitness, std
