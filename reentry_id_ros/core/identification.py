@@ -2,9 +2,9 @@
 
 A flight is cut into windows of ``length`` samples (default 50 at 0.03 s, the paper's 1.5 s),
 starting every ``hop`` samples (default 50: no overlap).  Each window is identified independently
-with the selected optimiser on the fitness (15); the seed of window w is derived from the run's
-seed and w (:func:`window_seed`), so identifying one window alone, in a flight, online or on
-replay gives the same numbers.
+with the selected optimiser on the fitness (15); the seed of a window is derived from the run's
+seed and the window's start stamp (:func:`window_seed`), so identifying one window alone, in a
+flight, online or on replay gives the same numbers.
 """
 import functools
 import time
@@ -33,9 +33,14 @@ def preset_model():
     return parameters, fixed
 
 
-def window_seed(seed, window_index):
-    """Seed of window ``window_index`` in a run with ``seed`` (independent streams per window)."""
-    return int(np.random.SeedSequence([int(seed), int(window_index)]).generate_state(1)[0])
+def window_seed(seed, window_start):
+    """Seed of the window starting at ``window_start`` (s) in a run with ``seed``.
+
+    Independent streams per window, keyed by the start stamp in integer nanoseconds.
+    """
+    start_ns = int(round(float(window_start) * 1e9))
+    return int(np.random.SeedSequence([int(seed), start_ns & (2 ** 63 - 1)])
+               .generate_state(1)[0])
 
 
 def window_starts(n_samples, length=DEFAULT_WINDOW_LENGTH, hop=DEFAULT_WINDOW_LENGTH):
@@ -45,6 +50,27 @@ def window_starts(n_samples, length=DEFAULT_WINDOW_LENGTH, hop=DEFAULT_WINDOW_LE
     if hop < 1:
         raise ValueError(f'window hop must be at least 1 sample, not {hop}')
     return list(range(0, n_samples - length + 1, hop))
+
+
+def contiguous_window_starts(times, length=DEFAULT_WINDOW_LENGTH, hop=DEFAULT_WINDOW_LENGTH):
+    """Start indices of complete windows of equally spaced samples, restarting after each gap.
+
+    The spacing is the median step; a step that differs from it by more than
+    :data:`SPACING_TOLERANCE` (relative) is a gap, and no window spans a gap.
+    Returns ``(starts, gaps)`` with ``gaps`` the number of gaps found.
+    """
+    times = np.asarray(times, dtype=float)
+    window_starts(len(times), length, hop)  # validates length and hop
+    if len(times) < 2:
+        return [], 0
+    steps = np.diff(times)
+    dt = float(np.median(steps))
+    broken = np.flatnonzero(np.abs(steps - dt) > SPACING_TOLERANCE * max(dt, 1.0))
+    bounds = np.concatenate([[0], broken + 1, [len(times)]])
+    starts = []
+    for begin, end in zip(bounds[:-1], bounds[1:]):
+        starts.extend(begin + s for s in window_starts(end - begin, length, hop))
+    return [int(s) for s in starts], len(broken)
 
 
 def sample_spacing(times):
@@ -132,12 +158,18 @@ def identify_window(times, states, inputs, *, algorithm='lfpio', seed=1, index=0
 
 def identify_flight(flight, *, algorithm='lfpio', seed=1, length=DEFAULT_WINDOW_LENGTH,
                     hop=DEFAULT_WINDOW_LENGTH, progress=None, **options):
-    """Identify every complete window of a :class:`~.telemetry.Flight`; yields WindowEstimates."""
-    for w, start in enumerate(window_starts(flight.n_samples, length, hop)):
+    """Identify every complete window of a :class:`~.telemetry.Flight`; yields WindowEstimates.
+
+    Windows never span a gap in the samples (:func:`contiguous_window_starts`); each gets the
+    seed :func:`window_seed` (seed, its start time).
+    """
+    starts, _ = contiguous_window_starts(flight.time, length, hop)
+    for w, start in enumerate(starts):
         stop = start + length
         estimate = identify_window(flight.time[start:stop], flight.states[start:stop],
                                    flight.inputs[start:stop], algorithm=algorithm,
-                                   seed=window_seed(seed, w), index=w, **options)
+                                   seed=window_seed(seed, flight.time[start]), index=w,
+                                   **options)
         if progress is not None:
             progress(estimate)
         yield estimate

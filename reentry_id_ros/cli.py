@@ -1,0 +1,263 @@
+"""The ``reentry-id`` command line: simulate, identify, bench, demo.
+
+``simulate`` and ``identify`` need no DDS: they write and read ROS 2 MCAP files directly, with
+the same topics and message types as the ROS nodes.  ``bench`` reproduces the paper's comparison
+(:mod:`reentry_id_ros.experiment`); ``demo`` runs the nodes as separate processes over DDS
+(:mod:`reentry_id_ros.demo`).  Errors in the user's input give a one-line message and exit 2.
+"""
+import argparse
+import importlib
+import sys
+import time
+
+import numpy as np
+
+
+def positive_float(text):
+    """Argparse type: a float > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not value > 0 or not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f'{text!r} must be a positive number')
+    return value
+
+
+def positive_int(text):
+    """Argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text!r} must be at least 1')
+    return value
+
+
+def window_length(text):
+    """Argparse type: a window of at least 2 samples."""
+    value = positive_int(text)
+    if value < 2:
+        raise argparse.ArgumentTypeError('a window needs at least 2 samples')
+    return value
+
+
+def amplitude(text):
+    """Argparse type: a 3-2-1-1 amplitude within +/-10 deg (eq. (9))."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not -10.0 <= value <= 10.0:
+        raise argparse.ArgumentTypeError(f'{text!r}: eq. (9) limits the amplitude to +/-10 deg')
+    return value
+
+
+def add_optimiser_arguments(parser):
+    """Options shared by every command that runs an identification."""
+    from reentry_id_ros.core.identification import ALGORITHMS
+    parser.add_argument('--algorithm', choices=ALGORITHMS, default='lfpio',
+                        help='optimiser: lfpio (paper), pio, de (rand/1/bin), scipy_de, '
+                             'lm (output-error Levenberg-Marquardt); default lfpio')
+    parser.add_argument('--seed', type=int, default=1,
+                        help='base seed; window seeds derive from it and the window start')
+    parser.add_argument('--population', type=positive_int, default=50,
+                        help='swarm / population size N_p (default 50)')
+    parser.add_argument('--iterations', type=positive_int, default=50,
+                        help='iterations N_cm (default 50)')
+    parser.add_argument('--max-evaluations', type=positive_int, default=None,
+                        help='fitness-evaluation budget per window (default: iterations only)')
+
+
+def _simulate_parser(sub):
+    p = sub.add_parser('simulate', help='simulate a flight and write it to a ROS 2 MCAP file',
+                       description='Simulate the trimmed, stability-augmented Winged-Cone in '
+                                   'winds with 3-2-1-1 inputs and write states, controls, wind '
+                                   'and truth parameters to a ROS 2 MCAP file (no DDS).')
+    p.add_argument('--wind', choices=('none', 'normal', 'strong'), default='normal',
+                   help='wind level (paper: normal 150 m/s gust, 100 m/s shear, 20 dB; '
+                        'strong 240 m/s, 160 m/s, 40 dB); default normal')
+    p.add_argument('--duration', type=positive_float, default=30.0, help='flight time, s')
+    p.add_argument('--seed', type=int, default=1, help='seed of every random draw')
+    p.add_argument('--dt', type=positive_float, default=0.03,
+                   help='RK4 step = sampling period, s (default 0.03)')
+    p.add_argument('--truth-model', choices=('reduced', 'full'), default='reduced',
+                   help='actual system: reduced (structure of the preset model) or full '
+                        '(Keshmiri fifth-order fit, model-structure error); default reduced')
+    p.add_argument('--amplitude', type=amplitude, nargs=3, metavar=('ELEV', 'AIL', 'RUD'),
+                   default=None, help='3-2-1-1 amplitudes, deg (default 1 1 1)')
+    p.add_argument('--pulse-width', type=positive_float, default=None,
+                   help='3-2-1-1 unit pulse width T, s (default 0.15)')
+    p.add_argument('--no-excitation', action='store_true', help='fly without 3-2-1-1 inputs')
+    p.add_argument('--noise', action='store_true', help='add measurement noise to the outputs')
+    p.add_argument('--out', default='flight.mcap', help='output MCAP file (default flight.mcap)')
+    return p
+
+
+def _identify_parser(sub):
+    p = sub.add_parser('identify', help='identify every window of a recorded flight',
+                       description='Cut a recorded flight into windows, identify a11..a62 in '
+                                   'each with the fitness (15) and write one CSV row per '
+                                   'window.')
+    p.add_argument('flight', help='ROS 2 MCAP file (from reentry-id simulate or the recorder)')
+    add_optimiser_arguments(p)
+    p.add_argument('--window-length', type=window_length, default=50,
+                   help='samples per window (default 50 = 1.5 s at 0.03 s)')
+    p.add_argument('--hop', type=positive_int, default=None,
+                   help='samples between window starts (default: window length, no overlap)')
+    p.add_argument('--max-windows', type=positive_int, default=None,
+                   help='identify at most this many windows')
+    p.add_argument('--out', default='estimates.csv', help='output CSV (default estimates.csv)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def _delegated_parser(sub, name, module, help_text):
+    p = sub.add_parser(name, help=help_text, description=help_text)
+    try:
+        importlib.import_module(module).add_arguments(p)
+    except ImportError as exc:  # pragma: no cover - only when the module is missing
+        p.set_defaults(_unavailable=str(exc))
+    return p
+
+
+def build_parser():
+    """The argument parser of ``reentry-id``."""
+    parser = argparse.ArgumentParser(
+        prog='reentry-id',
+        description='Identification of Winged-Cone aerodynamic parameters with LFPIO.')
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    _simulate_parser(sub)
+    _identify_parser(sub)
+    _delegated_parser(sub, 'bench', 'reentry_id_ros.experiment',
+                      "reproduce the paper's comparison (Table 4, Figures 5-7), fairly")
+    _delegated_parser(sub, 'demo', 'reentry_id_ros.demo',
+                      'simulator, recorder and identifier as ROS 2 processes, then a report')
+    return parser
+
+
+def run_simulate(args):
+    """``reentry-id simulate``."""
+    from reentry_id_ros.core.excitation import ExcitationSchedule
+    from reentry_id_ros.core.simulation import SimulationConfig, simulate_flight
+    from reentry_id_ros.io.bag import write_flight
+    excitation = {}
+    if args.amplitude is not None:
+        excitation['amplitudes'] = tuple(args.amplitude)
+    if args.pulse_width is not None:
+        excitation['pulse_width'] = args.pulse_width
+    if args.no_excitation:
+        excitation['enabled'] = False
+    try:
+        config = SimulationConfig(wind=args.wind, seed=args.seed, duration=args.duration,
+                                  dt=args.dt, truth_model=args.truth_model,
+                                  excitation=ExcitationSchedule(**excitation),
+                                  measurement_noise=args.noise)
+    except ValueError as exc:
+        return _fail(exc)
+    started = time.perf_counter()
+    flight = simulate_flight(config)
+    try:
+        counts = write_flight(args.out, flight)
+    except OSError as exc:
+        return _fail(f'cannot write {args.out}: {exc.strerror or exc}')
+    x = flight.states
+    deg = np.degrees
+    print(f'simulated {flight.n_samples} samples ({args.duration:g} s, wind {args.wind}, '
+          f'truth model {args.truth_model}, seed {args.seed}) in '
+          f'{time.perf_counter() - started:.2f} s -> {args.out}')
+    print(f'  airspeed {x[0, 0]:.1f} -> {x[-1, 0]:.1f} ft/s, altitude {x[:, 9].min():.0f}..'
+          f'{x[:, 9].max():.0f} ft, angle of attack {deg(x[:, 3]).min():.2f}..'
+          f'{deg(x[:, 3]).max():.2f} deg, sideslip {deg(x[:, 4]).min():.2f}..'
+          f'{deg(x[:, 4]).max():.2f} deg')
+    print('  messages: ' + ', '.join(f'{t} {n}' for t, n in sorted(counts.items())))
+    return 0
+
+
+def run_identify(args):
+    """``reentry-id identify``."""
+    from reentry_id_ros.core.identification import contiguous_window_starts, identify_flight
+    from reentry_id_ros.io.bag import BagError, read_flight
+    from reentry_id_ros.io.estimates import EstimatesCsv, estimate_row, relative_error
+    import warnings
+    hop = args.hop or args.window_length
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            flight, report = read_flight(args.flight, min_samples=args.window_length)
+    except BagError as exc:
+        return _fail(exc)
+    if report.truncated:
+        print(f'warning: {args.flight} is truncated; reading stopped at '
+              f't = {report.truncated_at} s ({report.truncation.reason}); identifying the '
+              f'{report.samples} complete samples before the cut', file=sys.stderr)
+    starts, gaps = contiguous_window_starts(flight.time, args.window_length, hop)
+    if not starts:
+        return _fail(f'{args.flight}: no complete window of {args.window_length} equally '
+                     f'spaced samples ({report.samples} samples, {gaps} gaps)')
+    if gaps:
+        print(f'warning: {gaps} gap(s) in the samples; windows do not span gaps',
+              file=sys.stderr)
+    n_windows = len(starts) if args.max_windows is None else min(len(starts), args.max_windows)
+    truth = flight.truth_parameters
+    options = dict(algorithm=args.algorithm, seed=args.seed, length=args.window_length,
+                   hop=hop, population=args.population, iterations=args.iterations,
+                   max_evaluations=args.max_evaluations)
+    from tqdm import tqdm
+    bar = tqdm(total=n_windows, unit='window', disable=args.no_progress, file=sys.stderr)
+    estimates = []
+    try:
+        with EstimatesCsv(args.out, truth is not None) as csv_out:
+            for estimate in identify_flight(flight, **options):
+                if len(estimates) >= n_windows:
+                    break
+                estimates.append(estimate)
+                csv_out.write(estimate_row(estimate, args.seed, truth))
+                bar.set_postfix(fitness=f'{estimate.fitness:.3g}')
+                bar.update()
+    except OSError as exc:
+        return _fail(f'cannot write {args.out}: {exc.strerror or exc}')
+    finally:
+        bar.close()
+    fitness = np.array([e.fitness for e in estimates])
+    wall = np.array([e.wall_s for e in estimates])
+    print(f'{args.algorithm}: {len(estimates)} windows of {args.window_length} samples from '
+          f'{args.flight} -> {args.out}')
+    print(f'  fitness median {np.median(fitness):.4g} (best {fitness.min():.4g}, worst '
+          f'{fitness.max():.4g}); {estimates[0].evaluations} evaluations and '
+          f'{np.median(wall):.2f} s per window (median)')
+    if truth is not None:
+        from reentry_id_ros.core.parameters import PARAMETER_NAMES
+        errors = np.array([relative_error(e.parameters, truth) for e in estimates])
+        median = np.median(np.abs(errors), axis=0)
+        print('  median |relative error| per parameter: '
+              + ', '.join(f'{n} {v:.2g}' for n, v in zip(PARAMETER_NAMES, median)))
+    return 0
+
+
+def _fail(message):
+    print(f'reentry-id: error: {message}', file=sys.stderr)
+    return 2
+
+
+def main(argv=None):
+    """Entry point of ``reentry-id``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, '_unavailable', None):
+        return _fail(f'{args.command} is not available: {args._unavailable}')
+    try:
+        if args.command == 'simulate':
+            return run_simulate(args)
+        if args.command == 'identify':
+            return run_identify(args)
+        module = {'bench': 'reentry_id_ros.experiment', 'demo': 'reentry_id_ros.demo'}
+        return importlib.import_module(module[args.command]).run(args)
+    except KeyboardInterrupt:
+        print('reentry-id: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())
