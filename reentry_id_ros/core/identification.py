@@ -12,9 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .aerodynamics import PARAMETER_SLOTS
 from .fitness import WindowFitness
 from .optimisers import cramer_rao, minimise, output_error_lm, OPTIMISERS
 from .parameters import LOWER_BOUNDS, N_PARAMETERS, UPPER_BOUNDS
+from .simulation import MEASUREMENT_NOISE_STD
 from .trim import reference_model, trim
 
 #: Algorithms an identifier can run: the swarm/evolutionary methods plus output-error LM.
@@ -105,18 +107,54 @@ class WindowEstimate:
     info: dict = field(default_factory=dict)
 
 
-def parameter_uncertainty(window_fitness, parameters):
-    """Cramer-Rao standard errors of the parameters at an estimate (inf where not determined)."""
+def output_sensitivities(window_fitness, parameters):
+    """d x_hat / d theta (n, 10, 16) of the preset-model outputs, by central differences.
+
+    Parameters that add into the same entry of K (a12 and a21 on alpha, a13 and a22 on Mach,
+    equation (4) as printed) get exactly the same sensitivity, so the information matrix shows
+    them as the exact null space they are.
+    """
     parameters = np.asarray(parameters, dtype=float)
-    residual = window_fitness.residuals(parameters)
-    steps = 1e-6 * np.maximum(np.abs(parameters), 1e-3 * UPPER_BOUNDS)
-    plus = parameters + np.diag(steps)
-    minus = parameters - np.diag(steps)
+    slots = sorted(set(PARAMETER_SLOTS))
+    slot_of = [slots.index(slot) for slot in PARAMETER_SLOTS]
+    value = np.zeros(len(slots))
+    np.add.at(value, slot_of, parameters)
+    half_width = np.zeros(len(slots))
+    np.maximum.at(half_width, slot_of, UPPER_BOUNDS)
+    steps = 1e-6 * np.maximum(np.abs(value), 1e-3 * half_width)
+    # perturb one slot through its first parameter
+    first = [slot_of.index(i) for i in range(len(slots))]
+    plus = np.tile(parameters, (len(slots), 1))
+    minus = plus.copy()
+    plus[np.arange(len(slots)), first] += steps
+    minus[np.arange(len(slots)), first] -= steps
     trajectories = window_fitness.simulate(np.vstack([plus, minus]))
-    weights = np.sqrt(window_fitness.time_weights[:, None] * window_fitness.output_weights)
-    columns = [((trajectories[j] - trajectories[N_PARAMETERS + j]) * weights).ravel()
-               / (2 * steps[j]) for j in range(N_PARAMETERS)]
-    return cramer_rao(np.column_stack(columns), residual)
+    per_slot = [(trajectories[i] - trajectories[len(slots) + i]) / (2 * steps[i])
+                for i in range(len(slots))]
+    return np.stack([per_slot[slot_of[j]] for j in range(N_PARAMETERS)], axis=-1)
+
+
+def parameter_uncertainty(window_fitness, parameters, noise_std=None):
+    """Cramer-Rao bounds of a11..a62 for one window (output error, Gaussian white noise).
+
+    Information matrix M = sum_k S_k^T R^-1 S_k with S_k the output sensitivities at sample k
+    and R = diag(sigma_i^2) the measurement-noise variance of each output: given
+    (``noise_std``, e.g. for a design study at the true parameters) or estimated from the
+    residuals of the fit as in output-error maximum likelihood (mean squared residual per
+    output), floored at the sensor noise of
+    :data:`~.simulation.MEASUREMENT_NOISE_STD` so a noise-free window still gives finite bounds.
+    Returns a :class:`~.optimisers.CramerRaoResult`: standard errors (inf for parameters the
+    window does not determine), correlations, singular values.
+    """
+    parameters = np.asarray(parameters, dtype=float)
+    sensitivities = output_sensitivities(window_fitness, parameters)
+    if noise_std is None:
+        error = window_fitness.simulate(parameters[None, :])[0] - window_fitness.states
+        noise_std = np.sqrt(np.maximum(np.mean(error[1:] ** 2, axis=0),
+                                       MEASUREMENT_NOISE_STD ** 2))
+    scaled = sensitivities[1:] / np.asarray(noise_std, dtype=float)[None, :, None]
+    jacobian = scaled.reshape(-1, N_PARAMETERS)
+    return cramer_rao(jacobian, np.zeros(len(jacobian)), sigma2=1.0)
 
 
 def identify_window(times, states, inputs, *, algorithm='lfpio', seed=1, index=0,
@@ -136,7 +174,8 @@ def identify_window(times, states, inputs, *, algorithm='lfpio', seed=1, index=0
     started = time.perf_counter()
     if algorithm == 'lm':
         result = output_error_lm(window.residuals, LOWER_BOUNDS, UPPER_BOUNDS, seed=seed,
-                                 max_evaluations=max_evaluations, **options)
+                                 max_evaluations=max_evaluations, initial=initial,
+                                 callback=callback, **options)
     else:
         result = minimise(algorithm, window, LOWER_BOUNDS, UPPER_BOUNDS, seed=seed,
                           population=population, iterations=iterations,

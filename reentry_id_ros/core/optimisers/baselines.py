@@ -233,13 +233,15 @@ class CramerRaoResult:
     determined: np.ndarray
 
 
-def cramer_rao(jacobian, residual, dof=None, rcond=None, null_tolerance=1e-8):
+def cramer_rao(jacobian, residual, dof=None, rcond=None, null_tolerance=1e-8, sigma2=None):
     """Return Cramer-Rao standard errors sigma^2 (J^T J)^-1 via the SVD of J (m, p).
 
     sigma^2 = ||r||^2 / dof with dof = m - p by default (output error with unknown, equal noise
     variance after weighting). Singular values below ``rcond * s_max`` (default
     max(m, p) * machine epsilon) span the null space; a parameter whose unit vector has a
     null-space component above ``null_tolerance`` is undetermined: infinite standard error.
+    ``sigma2`` given: a known residual variance (e.g. 1 for residuals already divided by the
+    measurement-noise standard deviation) replaces the estimate from ``residual``.
     """
     jac = np.asarray(jacobian, dtype=float)
     r = np.asarray(residual, dtype=float).reshape(-1)
@@ -248,7 +250,7 @@ def cramer_rao(jacobian, residual, dof=None, rcond=None, null_tolerance=1e-8):
         dof = m - p
     if dof <= 0:
         raise ValueError('need more residuals than parameters (dof > 0)')
-    sigma2 = float(r @ r) / dof
+    sigma2 = float(r @ r) / dof if sigma2 is None else float(sigma2)
     _, s, vt = np.linalg.svd(jac, full_matrices=True)
     if rcond is None:
         rcond = max(m, p) * np.finfo(float).eps
