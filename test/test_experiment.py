@@ -1,0 +1,294 @@
+"""Tests of ``reentry-id bench`` (reentry_id_ros.experiment) at tiny settings."""
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings as hypothesis_settings, strategies as st
+from scipy import stats
+
+from reentry_id_ros import cli, experiment
+from reentry_id_ros.core.optimisers import lfpio_evaluations, pio_evaluations
+from reentry_id_ros.core.parameters import N_PARAMETERS
+
+POPULATION = 8
+ITERATIONS = 3
+TINY = ['--runs', '2', '--population', str(POPULATION), '--iterations', str(ITERATIONS),
+        '--no-progress']
+BUDGET = lfpio_evaluations(POPULATION, ITERATIONS, N_PARAMETERS)
+PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
+
+
+def bench(out, *extra):
+    """Run ``reentry-id bench`` in-process into ``out``; return the exit code."""
+    return cli.main(['bench', *TINY, '--out', str(out), *extra])
+
+
+def read_table(out):
+    with open(out / 'table.csv', newline='') as f:
+        return list(csv.DictReader(f))
+
+
+def numbers_without_wall_time(out):
+    """Every per-run number of a bench except wall times."""
+    records = json.loads((out / 'results.json').read_text())['records']
+    return [{k: v for k, v in r.items() if k != 'wall_s'} for r in records]
+
+
+@pytest.fixture(scope='module')
+def iterations_bench(tmp_path_factory):
+    out = tmp_path_factory.mktemp('iterations')
+    assert bench(out, '--workers', '1') == 0
+    return out
+
+
+@pytest.fixture(scope='module')
+def evaluations_bench(tmp_path_factory):
+    out = tmp_path_factory.mktemp('evaluations')
+    assert bench(out, '--workers', '1', '--budget', 'evaluations', '--winds', 'normal') == 0
+    return out
+
+
+def test_outputs_exist_with_one_finite_row_per_method_and_wind(iterations_bench):
+    for name in ('table.md', 'table.csv', 'cramer_rao.csv', 'results.json', 'histories.npz'):
+        assert (iterations_bench / name).stat().st_size > 0, name
+    rows = read_table(iterations_bench)
+    pairs = [(r['wind'], r['method']) for r in rows]
+    assert sorted(pairs) == sorted((w, a) for w in experiment.BENCH_WINDS
+                                   for a in experiment.BENCH_ALGORITHMS)
+    for row in rows:
+        assert int(row['runs']) == 2 and int(row['failures']) == 0
+        for column in ('best', 'median', 'mean', 'std', 'iqr', 'median_relerr',
+                       'evaluations_mean', 'wall_median_s', 'best_ratio_to_lfpio',
+                       'fitness_at_truth_median'):
+            assert math.isfinite(float(row[column])), (row['method'], column)
+        assert float(row['best']) <= float(row['median']) <= float(row['q75'])
+        if row['method'] != 'lfpio':
+            p = float(row['wilcoxon_p_holm'])
+            assert float(row['wilcoxon_p']) <= p <= 1.0
+    table = (iterations_bench / 'table.md').read_text()
+    assert '## Summary' in table and "LFPIO's median fitness is" in table
+
+
+def test_iterations_budget_gives_lfpio_about_ds_times_the_evaluations(iterations_bench):
+    evaluations = {(r['wind'], r['method']): float(r['evaluations_mean'])
+                   for r in read_table(iterations_bench)}
+    for wind in experiment.BENCH_WINDS:
+        assert evaluations[wind, 'lfpio'] == BUDGET
+        assert evaluations[wind, 'pio'] == pio_evaluations(POPULATION, ITERATIONS)
+        assert evaluations[wind, 'de'] == POPULATION * (1 + ITERATIONS)
+        assert evaluations[wind, 'lfpio'] / evaluations[wind, 'pio'] > N_PARAMETERS / 2
+        # the practitioner baselines get LFPIO's evaluations in both modes
+        assert evaluations[wind, 'scipy_de'] <= BUDGET
+        assert evaluations[wind, 'scipy_de'] > BUDGET - POPULATION
+        assert evaluations[wind, 'lm'] == BUDGET
+
+
+def test_evaluations_budget_gives_every_method_lfpio_evaluations(evaluations_bench):
+    rows = read_table(evaluations_bench)
+    assert {r['method'] for r in rows} == set(experiment.BENCH_ALGORITHMS)
+    for row in rows:
+        assert BUDGET - POPULATION < float(row['evaluations_mean']) <= BUDGET, row['method']
+    records = json.loads((evaluations_bench / 'results.json').read_text())['records']
+    pio = [r for r in records if r['method'] == 'pio']
+    assert all(r['iterations'] > ITERATIONS for r in pio)
+
+
+def test_same_seed_gives_identical_numbers(tmp_path):
+    """Two fresh processes with the same settings: every number equal, wall times aside."""
+    outs = [tmp_path / 'first', tmp_path / 'second']
+    for out in outs:
+        subprocess.run([sys.executable, '-m', 'reentry_id_ros.cli', 'bench', *TINY, '--workers',
+                        '1', '--winds', 'normal', '--out', str(out)], check=True,
+                       capture_output=True)
+    assert numbers_without_wall_time(outs[0]) == numbers_without_wall_time(outs[1])
+    skip = {'wall_median_s'}
+    first, again = ([{k: v for k, v in r.items() if k not in skip} for r in read_table(out)]
+                    for out in outs)
+    assert first == again
+    assert all(math.isfinite(float(r['median'])) for r in first)
+
+
+def test_worker_processes_give_the_in_process_numbers(iterations_bench, tmp_path):
+    """Same numbers with a process pool; LM only to a tolerance (see docs/experiment.md)."""
+    assert bench(tmp_path, '--workers', '2') == 0
+    pool = numbers_without_wall_time(tmp_path)
+    in_process = numbers_without_wall_time(iterations_bench)
+    assert [r['method'] for r in pool] == [r['method'] for r in in_process]
+    for a, b in zip(pool, in_process):
+        if a['method'] == 'lm':
+            # scipy's LM path depends on memory layout in the last bits, which the process's
+            # history decides; its multi-start search then amplifies them
+            assert a['evaluations'] == b['evaluations']
+            assert a['fitness'] == pytest.approx(b['fitness'], rel=1e-2)
+        else:
+            assert a == b
+
+
+def test_another_seed_gives_other_numbers(iterations_bench, tmp_path):
+    assert bench(tmp_path, '--workers', '1', '--seed', '2', '--winds', 'normal',
+                 '--algorithms', 'lfpio,de') == 0
+    fitness = {r['method']: r['median'] for r in read_table(tmp_path)}
+    before = {r['method']: r['median'] for r in read_table(iterations_bench)
+              if r['wind'] == 'normal'}
+    assert fitness['lfpio'] != before['lfpio'] and fitness['de'] != before['de']
+
+
+def test_figures_are_valid_pngs(iterations_bench):
+    import matplotlib.image
+    names = ['fig5_convergence_normal.png', 'fig5_convergence_strong.png',
+             'fig6_outputs_normal.png', 'fig7_outputs_strong.png']
+    for name in names:
+        data = (iterations_bench / name).read_bytes()
+        assert data[:8] == PNG_SIGNATURE, name
+        assert len(data) > 20_000, name
+        image = matplotlib.image.imread(iterations_bench / name)
+        assert image.shape[0] > 300 and image.shape[1] > 600
+        assert np.std(image[..., :3]) > 0.01, name  # not a blank canvas
+
+
+def test_report_regenerates_the_same_table_from_results_json(iterations_bench, tmp_path):
+    for name in ('results.json', 'histories.npz'):
+        (tmp_path / name).write_bytes((iterations_bench / name).read_bytes())
+    assert cli.main(['bench', '--report-only', '--out', str(tmp_path)]) == 0
+    assert read_table(tmp_path) == read_table(iterations_bench)
+    assert (tmp_path / 'fig5_convergence_normal.png').read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_cramer_rao_table_flags_parameters_that_share_a_slot(iterations_bench):
+    with open(iterations_bench / 'cramer_rao.csv', newline='') as f:
+        rows = {r['parameter']: r for r in csv.DictReader(f)}
+    assert len(rows) == N_PARAMETERS
+    finite = [n for n, r in rows.items() if math.isfinite(float(r['normal_truth']))]
+    assert finite, 'some parameter must be determined at the truth'
+    for row in rows.values():
+        assert float(row['normal_truth']) > 0
+        assert 0.0 <= float(row['normal_truth_finite']) <= 1.0
+
+
+def test_failing_run_is_recorded_and_the_bench_goes_on(monkeypatch, tmp_path):
+    real = experiment.identify_window
+
+    def flaky(*args, algorithm, **kwargs):
+        if algorithm == 'de':
+            raise FloatingPointError('diverged')
+        return real(*args, algorithm=algorithm, **kwargs)
+
+    monkeypatch.setattr(experiment, 'identify_window', flaky)
+    settings = experiment.BenchSettings(runs=2, algorithms=('lfpio', 'de'), winds=('normal',),
+                                        population=POPULATION, iterations=ITERATIONS,
+                                        workers=1)
+    results = experiment.run_bench(settings, progress=False)
+    failed = [r for r in results['records'] if not r['ok']]
+    assert len(failed) == 2 and all('diverged' in r['error'] for r in failed)
+    assert all(r['ok'] for r in results['records'] if r['method'] == 'lfpio')
+    rows = experiment.write_report(results, tmp_path, echo=False)
+    de = next(r for r in rows if r['method'] == 'de')
+    assert de['runs'] == 0 and de['failures'] == 2
+    assert 'FloatingPointError: diverged' in (tmp_path / 'table.md').read_text()
+
+
+def test_interrupt_keeps_the_completed_runs(monkeypatch, tmp_path):
+    real = experiment.identify_window
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(experiment, 'identify_window', interrupted)
+    code = cli.main(['bench', *TINY, '--workers', '1', '--winds', 'normal', '--algorithms',
+                     'lfpio,pio', '--out', str(tmp_path)])
+    assert code == 130
+    results = json.loads((tmp_path / 'results.json').read_text())
+    assert results['interrupted'] is True
+    assert results['completed_tasks'] == 2 and results['total_tasks'] == 4
+    assert 'interrupted' in (tmp_path / 'table.md').read_text()
+
+
+def test_wilcoxon_matches_scipy_and_the_exact_hand_value():
+    first = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    second = first + np.array([0.5, 0.2, 0.9, 0.1, 0.3])
+    # all 5 differences of one sign: exact two-sided p = 2 / 2^5
+    assert experiment.wilcoxon_p(first, second) == pytest.approx(2 / 32)
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=20), rng.normal(0.5, 1.0, size=20)
+    assert experiment.wilcoxon_p(a, b) == pytest.approx(stats.wilcoxon(a, b).pvalue)
+    assert experiment.wilcoxon_p(a, a) == 1.0
+    assert math.isnan(experiment.wilcoxon_p([np.inf], [1.0]))
+
+
+def test_holm_by_hand():
+    adjusted = experiment.holm([0.01, 0.04, 0.03, 0.005])
+    # sorted 0.005, 0.01, 0.03, 0.04 times 4, 3, 2, 1 = 0.02, 0.03, 0.06, 0.04 -> running max
+    np.testing.assert_allclose(adjusted, [0.03, 0.06, 0.06, 0.02])
+    with_nan = experiment.holm([0.2, math.nan, 0.01])
+    assert math.isnan(with_nan[1])
+    np.testing.assert_allclose(with_nan[[0, 2]], [0.2, 0.02])
+
+
+@hypothesis_settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=12))
+def test_holm_is_monotone_and_never_below_the_raw_p(p_values):
+    p = np.array(p_values)
+    adjusted = experiment.holm(p)
+    order = np.argsort(p, kind='stable')
+    assert np.all(np.diff(adjusted[order]) >= 0)
+    assert np.all(adjusted >= p - 1e-15) and np.all(adjusted <= 1.0)
+    assert np.all(adjusted <= np.minimum(1.0, len(p) * p) + 1e-15)
+
+
+def synthetic_results(lfpio_fitness, de_fitness):
+    """Results of a bench that never ran: LFPIO and DE with the given final fitness per run."""
+    truth = [0.1] * N_PARAMETERS
+    records = []
+    for label, values in (('lfpio', lfpio_fitness), ('de', de_fitness)):
+        for run, value in enumerate(values):
+            records.append({'wind': 'normal', 'run': run, 'method': label, 'algorithm': label,
+                            'window': run, 'ok': True, 'fitness': value, 'evaluations': 100,
+                            'iterations': 10, 'wall_s': 0.1, 'parameters': [0.2] * 16})
+    settings = experiment.BenchSettings(runs=len(lfpio_fitness), algorithms=('lfpio', 'de'),
+                                        winds=('normal',))
+    return {'settings': vars(settings), 'records': records, 'truth': {'normal': truth},
+            'methods': [{'label': m, 'algorithm': m, 'iterations': 10, 'max_evaluations': None}
+                        for m in ('lfpio', 'de')],
+            'fitness_at_truth': {'normal': [50.0]}, 'cramer_rao': {}}
+
+
+def test_summary_statements_follow_the_numbers():
+    worse = experiment.summary_statements(synthetic_results([10.0 + k for k in range(12)],
+                                                            [1.0 + k for k in range(12)]))
+    text = '\n'.join(worse)
+    assert 'LFPIO is worse' in text and 'Where LFPIO loses (normal winds): DE' in text
+    assert f"LFPIO's median fitness is {15.5 / 6.5:.3g} times higher" in text
+    better = '\n'.join(experiment.summary_statements(
+        synthetic_results([1.0 + k for k in range(12)], [10.0 + k for k in range(12)])))
+    assert 'LFPIO is better' in better and 'No baseline is significantly better' in better
+    assert 'Where LFPIO loses' not in better
+
+
+def test_run_seeds_differ_between_runs_and_repeat():
+    seeds = [experiment.run_seed(1, r) for r in range(50)]
+    assert len(set(seeds)) == 50
+    assert seeds == [experiment.run_seed(1, r) for r in range(50)]
+    assert experiment.run_seed(2, 0) != seeds[0]
+
+
+def test_budget_modes_define_the_methods():
+    both = experiment.BenchSettings(budget='both')
+    labels = [m.label for m in experiment.bench_methods(both)]
+    assert labels == ['lfpio', 'pio', 'pio_eq_evals', 'de', 'de_eq_evals', 'scipy_de', 'lm']
+    budget = lfpio_evaluations(50, 50, N_PARAMETERS)
+    assert budget == 42_550
+    for method in experiment.bench_methods(both):
+        if method.label.endswith('_eq_evals') or method.label in ('scipy_de', 'lm'):
+            assert method.iterations is None and method.max_evaluations == budget
+        else:
+            assert method.iterations == 50 and method.max_evaluations is None
+    with pytest.raises(ValueError):
+        experiment.BenchSettings(algorithms=('pio', 'de'))
