@@ -22,6 +22,9 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-mcap-ros2-support</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- reentry-id demo reserves its ROS_DOMAIN_ID with it; so do the tests -->
+  <exec_depend>domain_coordinator</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

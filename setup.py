@@ -9,6 +9,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    # Fast DDS profile the nodes load (reentry_id_ros/nodes/common.py: use_fastdds_profiles).
+    package_data={package_name: ['nodes/*.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -25,6 +27,11 @@ setup(
     entry_points={
         'console_scripts': [
             'reentry-id = reentry_id_ros.cli:main',
+            'simulator = reentry_id_ros.nodes.simulator:main',
+            'recorder = reentry_id_ros.nodes.recorder:main',
+            'identifier = reentry_id_ros.nodes.identifier:main',
+            'player = reentry_id_ros.nodes.player:main',
+            'estimate_listener = reentry_id_ros.nodes.estimate_listener:main',
         ],
     },
 )

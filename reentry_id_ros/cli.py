@@ -123,7 +123,7 @@ def _delegated_parser(sub, name, module, help_text):
 
 
 def build_parser():
-    """The argument parser of ``reentry-id``."""
+    """Build the argument parser of ``reentry-id``."""
     parser = argparse.ArgumentParser(
         prog='reentry-id',
         description='Identification of Winged-Cone aerodynamic parameters with LFPIO.')

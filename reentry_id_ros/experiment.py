@@ -137,7 +137,7 @@ class Method:
 
     @property
     def budget_text(self):
-        """The budget in words, for the tables."""
+        """Return the budget in words, for the tables."""
         parts = []
         if self.iterations is not None:
             parts.append(f'{self.iterations} iterations')

@@ -91,7 +91,7 @@ class ExcitationSchedule:
         return SEQUENCE_LENGTH * self.pulse_width
 
     def deflections(self, times):
-        """Return the (n, 3) deflections (elevator, aileron, rudder), deg, at ``times`` (s)."""
+        """Return the elevator, aileron and rudder deflections, deg, (n, 3) at ``times`` (s)."""
         times = np.atleast_1d(np.asarray(times, dtype=float))
         out = np.zeros((len(times), N_INPUTS))
         if not self.enabled:

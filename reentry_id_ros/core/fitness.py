@@ -57,7 +57,7 @@ class WindowFitness:
 
     @property
     def n_samples(self):
-        """Samples in the window."""
+        """Return the number of samples in the window."""
         return len(self.states)
 
     def __call__(self, candidates):
@@ -78,5 +78,5 @@ class WindowFitness:
 
 
 def output_names():
-    """The outputs the fitness compares, in order."""
+    """Return the names of the outputs the fitness compares, in order."""
     return STATE_NAMES

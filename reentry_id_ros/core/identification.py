@@ -28,7 +28,7 @@ SPACING_TOLERANCE = 1e-6
 
 @functools.lru_cache(maxsize=1)
 def preset_model():
-    """Reference parameters and the fixed part of K of the preset model (cached; trims once)."""
+    """Return the reference parameters and fixed part of K of the preset model (cached)."""
     parameters, fixed = reference_model(trim())
     parameters.setflags(write=False)
     fixed.setflags(write=False)
@@ -76,7 +76,7 @@ def contiguous_window_starts(times, length=DEFAULT_WINDOW_LENGTH, hop=DEFAULT_WI
 
 
 def sample_spacing(times):
-    """The uniform spacing of ``times`` (s); ValueError if not uniform or not increasing."""
+    """Return the uniform spacing of ``times`` (s); ValueError if not uniform or increasing."""
     times = np.asarray(times, dtype=float)
     steps = np.diff(times)
     if len(steps) == 0 or not np.all(steps > 0):
@@ -108,7 +108,7 @@ class WindowEstimate:
 
 
 def output_sensitivities(window_fitness, parameters):
-    """d x_hat / d theta (n, 10, 16) of the preset-model outputs, by central differences.
+    """Return the output sensitivities d x_hat / d theta (n, 10, 16), by central differences.
 
     Parameters that add into the same entry of K (a12 and a21 on alpha, a13 and a22 on Mach,
     equation (4) as printed) get exactly the same sensitivity, so the information matrix shows

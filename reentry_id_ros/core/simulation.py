@@ -51,11 +51,11 @@ class SimulationConfig:
 
     @property
     def n_samples(self):
-        """Number of samples of the flight, the first at ``start_time``."""
+        """Return the number of samples of the flight, the first at ``start_time``."""
         return int(round(self.duration / self.dt)) + 1
 
     def metadata(self):
-        """String metadata to store with a recorded flight."""
+        """Return the string metadata to store with a recorded flight."""
         d = asdict(self)
         d['excitation'] = repr(self.excitation)
         return {k: str(v) for k, v in d.items()}
@@ -79,12 +79,12 @@ class FlightSimulator:
 
     @property
     def time(self):
-        """Simulation time of the next sample, s."""
+        """Return the simulation time of the next sample, s."""
         return self.config.start_time + self.index * self.config.dt
 
     @property
     def finished(self):
-        """True once all samples of the configured duration have been produced."""
+        """Tell whether all samples of the configured duration have been produced."""
         return self.index >= self.config.n_samples
 
     def step(self):

@@ -63,5 +63,5 @@ class Flight:
 
     @property
     def n_samples(self):
-        """Number of samples."""
+        """Return the number of samples."""
         return len(self.time)

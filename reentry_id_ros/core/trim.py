@@ -55,7 +55,7 @@ def trim(altitude=REFERENCE_ALTITUDE, airspeed=REFERENCE_AIRSPEED):
 
 
 def reference_model(point=None):
-    """Reference parameters a11..a62 and fixed K part, expanded about the trim point."""
+    """Return the reference a11..a62 and fixed part of K, expanded about the trim point."""
     point = trim() if point is None else point
     return reference_linear_model(point.state[3] / _DEG, point.mach, point.inputs[0])
 
@@ -76,7 +76,7 @@ class StabilityAugmentation:
     point: TrimPoint
 
     def command(self, state):
-        """Total deflection command (deg) before excitation for the current state."""
+        """Return the total deflection (deg) before excitation for the current state."""
         error = state[list(FEEDBACK_STATES)] - self.point.state[list(FEEDBACK_STATES)]
         return self.point.inputs - self.gain @ error
 

@@ -1,0 +1,23 @@
+# Parameters of the simulator node (docs/nodes.md). Run with
+#   ros2 run reentry_id_ros simulator --ros-args --params-file config/simulator.yaml
+# Floating-point parameters must be written with a decimal point (10.0, not 10).
+simulator:
+  ros__parameters:
+    wind: normal                  # none | normal | strong
+    seed: 1                       # same seed, same flight
+    duration: 30.0                # s of flight (samples = duration / dt + 1)
+    dt: 0.03                      # s, RK4 step = sampling period
+    truth_model: reduced          # reduced | full (Keshmiri fit: model-structure error)
+    excitation_enabled: true
+    excitation_amplitudes: [1.0, 1.0, 1.0]   # deg, elevator aileron rudder, |a| <= 10
+    excitation_pulse_width: 0.15  # s, 7 pulse widths must fit in 1.5 s
+    measurement_noise: false
+    rate: 1.0                     # real-time factor; 0 = as fast as subscribers acknowledge
+    flow_batch: 50                # steps between acknowledgement waits (0: never wait)
+    ack_timeout: 5.0              # s
+    wait_for_subscribers: 2       # recorder + identifier on /reentry/states and /controls
+    wait_for_wind_subscribers: 1  # recorder on /reentry/wind
+    wait_timeout: 60.0            # s, 0 = wait for ever
+    start_delay: 0.0              # s
+    publish_wind: true
+    publish_clock: true

@@ -1,0 +1,329 @@
+"""``reentry-id demo``: simulator, recorder and identifier as ROS 2 processes, then a report.
+
+Starts the recorder and the identifier, then the simulator (which waits for both), as three
+OS processes on a fresh ROS_DOMAIN_ID with localhost-only discovery. The simulator flies
+``--windows`` x 1.5 s in the chosen wind at ``--rate`` x real time; the identifier estimates
+each 1.5 s window and exits after the last; the recorder is then stopped with SIGINT. The report
+-- estimates against the truth per window -- is read back from the recorded bag
+(``bags/demo_<time>.mcap``), which holds /reentry/estimated_parameters and the status too.
+Each process's log and the parameter file they were started with are kept in
+``bags/demo_<time>_logs/``.
+"""
+import argparse
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from reentry_id_ros.cli import positive_int
+from reentry_id_ros.core.identification import ALGORITHMS
+
+#: Parameters shown in the table: lift (a12, a21), drag (a32), pitch (a42, a43),
+#: lateral-directional stability (a51, a62); see core/parameters.py.
+KEY_PARAMETERS = ('a12', 'a21', 'a32', 'a42', 'a43', 'a51', 'a62')
+WINDOW_S = 1.5
+STOP_S = 5.0
+_COUNTS_RE = re.compile(r'published (\{.*\})')
+
+
+def _rate(text):
+    """Argparse type: a real-time factor in [0, 1000]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not 0.0 <= value <= 1000.0:
+        raise argparse.ArgumentTypeError(f'{text!r} must lie in [0, 1000]')
+    return value
+
+
+def add_arguments(parser):
+    """Add the demo's options to ``parser``."""
+    parser.add_argument('--wind', choices=('none', 'normal', 'strong'), default='normal',
+                        help='wind level (default normal)')
+    parser.add_argument('--windows', type=positive_int, default=10,
+                        help='identification windows of 1.5 s to fly (default 10 = 15 s)')
+    parser.add_argument('--rate', type=_rate, default=10.0,
+                        help='simulator real-time factor (default 10; 0 = as fast as the '
+                             'subscribers acknowledge)')
+    parser.add_argument('--algorithm', choices=ALGORITHMS, default='lfpio',
+                        help='optimiser of the identifier (default lfpio)')
+    parser.add_argument('--seed', type=int, default=1,
+                        help='seed of the flight (wind) and base seed of the identifier')
+    parser.add_argument('--population', type=positive_int, default=50,
+                        help='population N_p (default 50, the paper\'s)')
+    parser.add_argument('--iterations', type=positive_int, default=50,
+                        help='iterations N_cm (default 50, the paper\'s)')
+    parser.add_argument('--output-dir', default='bags',
+                        help='directory of the bag and the logs (default bags)')
+    parser.add_argument('--timeout', type=float, default=170.0,
+                        help='give up after this many s (default 170)')
+
+
+class _Process:
+    """One node process with its log file."""
+
+    def __init__(self, name, module, params_file, env, log_dir):
+        self.name = name
+        self.log_path = log_dir / f'{name}.log'
+        self._log = open(self.log_path, 'w')
+        self._read_offset = 0
+        self.popen = subprocess.Popen(
+            [sys.executable, '-m', f'reentry_id_ros.nodes.{module}', '--ros-args',
+             '--params-file', str(params_file)],
+            stdout=self._log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL,
+            # Own session: a Ctrl-C in the terminal reaches the demo only, which then stops
+            # each node with one SIGINT (a second one would make the node exit at once).
+            start_new_session=True)
+
+    def poll(self):
+        return self.popen.poll()
+
+    def new_lines(self):
+        """Return the log lines written since the last call."""
+        with open(self.log_path) as f:
+            f.seek(self._read_offset)
+            text = f.read()
+        complete = text[:text.rfind('\n') + 1]
+        self._read_offset += len(complete.encode())
+        return complete.splitlines()
+
+    def log_text(self):
+        return self.log_path.read_text()
+
+    def stop(self, sig=signal.SIGINT, timeout=STOP_S):
+        """Signal the process and wait; kill it if it does not exit within ``timeout`` s."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait()
+        self._log.close()
+        return self.popen.returncode
+
+
+def node_parameters(args, bag_name, output_dir):
+    """Return the parameter file contents (node name -> ros__parameters) of the demo."""
+    windows = args.windows
+    return {
+        'simulator': {'ros__parameters': {
+            'wind': args.wind, 'seed': args.seed, 'duration': windows * WINDOW_S,
+            'rate': float(args.rate), 'wait_for_subscribers': 2,
+            'wait_for_wind_subscribers': 1, 'wait_timeout': 60.0}},
+        'recorder': {'ros__parameters': {
+            'output_dir': str(output_dir), 'bag_name': bag_name}},
+        'identifier': {'ros__parameters': {
+            'algorithm': args.algorithm, 'seed': args.seed, 'population': args.population,
+            'iterations': args.iterations, 'max_windows': windows,
+            'max_backlog': windows, 'wait_for_subscribers': 1, 'wait_timeout': 60.0}},
+    }
+
+
+def run(args):
+    """Run the demo; return the exit status (0: every window estimated and recorded)."""
+    import domain_coordinator
+    output_dir = Path(args.output_dir)
+    try:
+        output_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'reentry-id demo: error: cannot create {output_dir}: {exc.strerror or exc}',
+              file=sys.stderr)
+        return 2
+    # Reserve a ROS_DOMAIN_ID no other coordinated run uses (parallel demos and tests).
+    with domain_coordinator.domain_id() as domain:
+        return _run_in_domain(args, output_dir, domain)
+
+
+def _run_in_domain(args, output_dir, domain):
+    from reentry_id_ros.nodes.common import ros_environment
+    bag_name = 'demo_' + datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
+    log_dir = output_dir / f'{bag_name}_logs'
+    bag_path = output_dir / f'{bag_name}.mcap'
+    try:
+        log_dir.mkdir(parents=True, exist_ok=False)
+        params_file = log_dir / 'params.yaml'
+        params_file.write_text(yaml.safe_dump(node_parameters(args, bag_name, output_dir),
+                                              sort_keys=False))
+    except OSError as exc:
+        print(f'reentry-id demo: error: cannot write {log_dir}: {exc.strerror or exc}',
+              file=sys.stderr)
+        return 2
+    env = ros_environment(domain)
+    print(f'demo: {args.windows} windows ({args.windows * WINDOW_S:g} s of flight, wind '
+          f'{args.wind}, seed {args.seed}) at {args.rate:g}x real time; identifier '
+          f'{args.algorithm} N_p={args.population} N_cm={args.iterations}; ROS_DOMAIN_ID '
+          f'{domain}, localhost only')
+    print(f'      bag {bag_path}, logs {log_dir}/')
+    started = time.monotonic()
+    processes = {}
+    status = 1
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        for name in ('recorder', 'identifier', 'simulator'):
+            processes[name] = _Process(name, name, params_file, env, log_dir)
+        status = _supervise(processes, args, started)
+    except KeyboardInterrupt:
+        print('demo: interrupted; stopping the nodes', file=sys.stderr)
+        status = 130
+    finally:
+        codes = {name: p.stop() for name, p in processes.items()}
+        signal.signal(signal.SIGTERM, previous)
+    if status != 0:
+        for name, code in codes.items():
+            if code not in (0, None):
+                _print_tail(processes[name], f'{name} exited with status {code}')
+        return status
+    if codes.get('recorder') != 0:
+        _print_tail(processes['recorder'], f'recorder exited with status {codes["recorder"]}')
+        return 1
+    published = _published_counts(processes['simulator'].log_text())
+    elapsed = time.monotonic() - started
+    return _report(bag_path, args.windows, published, elapsed)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _supervise(processes, args, started):
+    """Wait for the simulator and the identifier to finish; return 0 or a failure status."""
+    identifier = processes['identifier']
+    simulator = processes['simulator']
+    deadline = started + args.timeout
+    while True:
+        for line in identifier.new_lines():
+            if ']: window ' in line or 'identification failed' in line:
+                print('  ' + line.split(']: ', 1)[-1])
+        for name, process in processes.items():
+            code = process.poll()
+            if code not in (None, 0):
+                print(f'demo: {name} failed (exit status {code})', file=sys.stderr)
+                return 1
+        if identifier.poll() == 0 and simulator.poll() == 0:
+            for line in identifier.new_lines():
+                if ']: window ' in line:
+                    print('  ' + line.split(']: ', 1)[-1])
+            return 0
+        if processes['recorder'].poll() is not None:
+            print('demo: the recorder stopped early', file=sys.stderr)
+            return 1
+        if time.monotonic() > deadline:
+            print(f'demo: not finished after {args.timeout:g} s; stopping', file=sys.stderr)
+            return 1
+        time.sleep(0.1)
+
+
+def _print_tail(process, headline, lines=15):
+    print(f'demo: {headline}; last lines of {process.log_path}:', file=sys.stderr)
+    for line in process.log_text().splitlines()[-lines:]:
+        print(f'  | {line}', file=sys.stderr)
+
+
+def _published_counts(log_text):
+    match = None
+    for match in _COUNTS_RE.finditer(log_text):
+        pass
+    return json.loads(match.group(1)) if match else None
+
+
+def read_estimates(bag_path):
+    """Return (truth or None, [(stamp_s, params, fitness, std, status dict)], counts) of a bag."""
+    from reentry_id_ros import messages as m
+    from reentry_id_ros.io.bag import BagReader
+    reader = BagReader(bag_path)
+    truth = None
+    estimates = {}
+    statuses = {}
+    for topic, _, _, msg in reader:
+        if topic == m.TRUTH_PARAMETERS_TOPIC:
+            truth = m.read_parameters(msg)[0]
+        elif topic == m.ESTIMATED_PARAMETERS_TOPIC:
+            estimates[m.stamp_to_ns(msg.header.stamp)] = m.read_parameters(msg)
+        elif topic == m.STATUS_TOPIC:
+            statuses[m.stamp_to_ns(msg.header.stamp)] = m.status_fields(msg)
+    rows = [(stamp / 1e9, *estimates[stamp], statuses.get(stamp, {}))
+            for stamp in sorted(estimates)]
+    return truth, rows, reader
+
+
+def report_table(truth, rows):
+    """Return the text of the estimates-against-truth table."""
+    from reentry_id_ros.core.parameters import PARAMETER_NAMES
+    from reentry_id_ros.io.estimates import relative_error
+    index = [PARAMETER_NAMES.index(n) for n in KEY_PARAMETERS]
+    lines = []
+    head = (f'{"window":>6} {"end s":>6} {"fitness":>10} {"evals":>6} {"opt s":>6} '
+            f'{"lat s":>6} ' + ' '.join(f'{n:>10}' for n in KEY_PARAMETERS)
+            + f' {"dCL/da":>10}')
+    lines.append(head)
+    if truth is not None:
+        lines.append(f'{"truth":>6} {"":>6} {"":>10} {"":>6} {"":>6} {"":>6} '
+                     + ' '.join(f'{truth[i]:>10.4g}' for i in index)
+                     + f' {truth[1] + truth[3]:>10.4g}')
+    errors = []
+    for stamp, params, fitness, _, status in rows:
+        cells = ' '.join(f'{params[i]:>10.4g}' for i in index)
+        slope = params[1] + params[3]
+        lines.append(f'{status.get("window", "?"):>6} {stamp:>6.2f} {fitness:>10.4g} '
+                     f'{status.get("evaluations", "?"):>6} '
+                     f'{float(status.get("wall_s", "nan")):>6.2f} '
+                     f'{float(status.get("latency_s", "nan")):>6.2f} {cells} {slope:>10.4g}')
+        if truth is not None:
+            error = relative_error(params, truth)
+            slope_error = (slope - (truth[1] + truth[3])) / abs(truth[1] + truth[3])
+            errors.append(np.append(error, slope_error))
+            lines.append(f'{"":>6} {"rel.err":>6} {"":>10} {"":>6} {"":>6} {"":>6} '
+                         + ' '.join(f'{error[i]:>+10.3g}' for i in index)
+                         + f' {slope_error:>+10.3g}')
+    if errors:
+        median = np.median(np.abs(np.array(errors)), axis=0)
+        lines.append('median |relative error| over the windows: '
+                     + ', '.join(f'{n} {median[k]:.3g}' for k, n in enumerate(PARAMETER_NAMES))
+                     + f', dC_L/dalpha {median[-1]:.3g}')
+    return '\n'.join(lines)
+
+
+def _report(bag_path, windows, published, elapsed):
+    from reentry_id_ros import messages as m
+    from reentry_id_ros.io.bag import BagError
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            truth, rows, reader = read_estimates(bag_path)
+    except BagError as exc:
+        print(f'reentry-id demo: error: {exc}', file=sys.stderr)
+        return 1
+    print()
+    print(f'estimates read back from {bag_path} (fitness: eq. (15); relative error = '
+          f'(estimate - truth) / |truth|; dCL/da = a12 + a21, 1/deg):')
+    print(report_table(truth, rows))
+    ok = True
+    if len(rows) != windows:
+        print(f'demo: {len(rows)} estimates in the bag, expected {windows}', file=sys.stderr)
+        ok = False
+    if published is not None:
+        recorded = {t: reader.message_counts.get(t, 0) for t in published
+                    if t in (m.STATES_TOPIC, m.CONTROLS_TOPIC, m.WIND_TOPIC,
+                             m.TRUTH_PARAMETERS_TOPIC)}
+        complete = all(recorded[t] == published[t] for t in recorded)
+        print(f'bag holds every published sample: {"yes" if complete else "NO"} ('
+              + ', '.join(f'{t} {recorded[t]}/{published[t]}' for t in recorded) + ')')
+        ok = ok and complete
+    print(f'demo finished in {elapsed:.1f} s; everything shut down cleanly')
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':  # pragma: no cover - run through ``reentry-id demo``
+    parser = argparse.ArgumentParser(prog='reentry-id demo')
+    add_arguments(parser)
+    sys.exit(run(parser.parse_args()))

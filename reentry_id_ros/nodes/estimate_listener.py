@@ -1,0 +1,114 @@
+"""A controller-side example: use the identified aerodynamics, looked up by name.
+
+Subscribes /reentry/estimated_parameters and keeps the last estimate (``last``: stamp, values
+and standard errors by name, fitness). For each estimate it logs the lift-curve slope
+dC_L/dalpha = a12 + a21 (1/deg; eq. (4): C_L,alpha and C_L,delta_e are both linear in alpha)
+and its 1-sigma uncertainty sqrt(s12^2 + s21^2), which treats the two errors as independent
+(the estimate carries no covariances). ``names`` adds more entries to log. A gain-scheduled
+or adaptive controller would read its coefficients the same way: by name, never by position.
+"""
+import math
+import sys
+from dataclasses import dataclass, field
+
+from rclpy.parameter import Parameter
+
+from reentry_id_ros import messages as m
+from reentry_id_ros.core.parameters import PARAMETER_NAMES
+from reentry_id_ros.nodes.common import ParameterSpec, ReentryNode, RejectionLog, run_node
+
+NODE_NAME = 'estimate_listener'
+LIFT_SLOPE_TERMS = ('a12', 'a21')
+
+
+def _names_check(names):
+    names = names or []
+    unknown = [n for n in names if n not in m.ESTIMATE_NAMES]
+    if unknown:
+        return f'unknown name(s) {unknown}; known: {", ".join(m.ESTIMATE_NAMES)}'
+    return None
+
+
+SPECS = (
+    ParameterSpec('names', [], 'More estimate entries to log by name (a11..a62, fitness).',
+                  check=_names_check, array_type=Parameter.Type.STRING_ARRAY),
+)
+
+
+@dataclass
+class Estimate:
+    """The last estimate received, by name."""
+
+    stamp: float                                 # window end, s
+    values: dict = field(default_factory=dict)   # name -> value (a11..a62)
+    std: dict = field(default_factory=dict)      # name -> 1-sigma (NaN: not available)
+    fitness: float = None
+
+    @property
+    def lift_curve_slope(self):
+        """Return dC_L/dalpha = a12 + a21, 1/deg."""
+        return sum(self.values[n] for n in LIFT_SLOPE_TERMS)
+
+    @property
+    def lift_curve_slope_std(self):
+        """Return the 1-sigma of the lift-curve slope, 1/deg (NaN when not available)."""
+        if not self.std:
+            return math.nan
+        return math.sqrt(sum(self.std[n] ** 2 for n in LIFT_SLOPE_TERMS))
+
+
+class EstimateListenerNode(ReentryNode):
+    """Keep the last estimate and log the lift-curve slope of each one."""
+
+    NODE_NAME = NODE_NAME
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = self.declare_specs(SPECS)
+        self.names = list(p['names'])
+        self.on_parameters_set(self._parameter_set)
+        self.last = None
+        self.received = 0
+        self.rejections = RejectionLog(self.get_logger())
+        self.create_subscription(m.TOPIC_CLASSES[m.ESTIMATED_PARAMETERS_TOPIC],
+                                 m.ESTIMATED_PARAMETERS_TOPIC, self._on_estimate,
+                                 m.qos_profile(m.ESTIMATED_PARAMETERS_TOPIC))
+        self.get_logger().info(f'listening on {m.ESTIMATED_PARAMETERS_TOPIC}')
+
+    def _parameter_set(self, name, value):
+        if name == 'names':
+            self.names = list(value or [])
+
+    def _on_estimate(self, msg):
+        try:
+            params, fitness, std = m.read_parameters(msg)
+        except m.MessageError as exc:
+            self.rejections.add(exc.kind, f'rejected an estimate: {exc}')
+            return
+        self.received += 1
+        estimate = Estimate(stamp=m.stamp_to_time(msg.header.stamp),
+                            values=dict(zip(PARAMETER_NAMES, params.tolist())),
+                            std={} if std is None else dict(zip(PARAMETER_NAMES, std.tolist())),
+                            fitness=fitness)
+        self.last = estimate
+        extra = ''
+        for name in self.names:
+            value = estimate.fitness if name == m.FITNESS_NAME else estimate.values[name]
+            extra += f', {name} = {value:.6g}'
+        fitness_text = '' if fitness is None else f' (fitness {fitness:.6g})'
+        self.get_logger().info(
+            f'estimate for the window ending at {estimate.stamp:.3f} s: lift-curve slope '
+            f'dC_L/dalpha = a12 + a21 = {estimate.lift_curve_slope:.6g} +/- '
+            f'{estimate.lift_curve_slope_std:.2g} 1/deg{fitness_text}{extra}')
+
+
+def main(args=None):
+    """Run the example listener (``ros2 run reentry_id_ros estimate_listener``).
+
+    Ends the process with the exit status (see ``common.run_node``).
+    """
+    return run_node(EstimateListenerNode, args, exit_process=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,397 @@
+"""The identifier node: telemetry windows in, estimates of a11..a62 (eq. (4)) out.
+
+Subscribes /reentry/states and /reentry/controls, looks the values up by name, pairs them by
+stamp and cuts windows of ``window_length`` samples every ``hop`` samples
+(:mod:`reentry_id_ros.core.windowing`: no window spans a gap or a stamp going backwards), and
+identifies each window with :func:`~reentry_id_ros.core.identification.identify_window` on a
+worker thread, seeded with ``window_seed(seed, window start)``: the estimates equal those of
+``reentry-id identify`` on the recorded flight with the same settings (unless ``warm_start``).
+
+Publishes /reentry/estimated_parameters (stamp = window end; a11..a62 and fitness eq. (15);
+effort = Cramer-Rao standard errors) and /reentry/identifier/status (DiagnosticArray) per
+window.
+
+Backlog: windows wait in a queue of at most ``max_backlog``; when a new window finds it full,
+the oldest waiting window is dropped (counted as ``dropped_windows``): a controller wants the
+newest aerodynamics. Rejected messages (MessageError kinds, duplicate stamps) are counted per
+kind in the status and logged once per kind. On SIGINT/SIGTERM the running optimisation stops
+at its next iteration (its result is not published) and the node exits.
+"""
+import collections
+import sys
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.duration import Duration
+
+from reentry_id_ros import messages as m
+from reentry_id_ros.core.identification import ALGORITHMS, identify_window, window_seed
+from reentry_id_ros.core.telemetry import INPUT_NAMES, STATE_NAMES
+from reentry_id_ros.core.trim import trim
+from reentry_id_ros.core.windowing import (CONTROLS, DEFAULT_SAMPLE_PERIOD, STATES,
+                                           StampPairer, WindowAssembler)
+from reentry_id_ros.nodes.common import (EXIT_OK, ParameterSpec, ReentryNode, RejectionLog,
+                                         run_node, spin, StartupError)
+
+NODE_NAME = 'identifier'
+#: Rejection kinds counted in the status as ``rejected_<kind>``.
+REJECTION_KINDS = m.MESSAGE_ERROR_KINDS + ('duplicate_stamp',)
+#: Longest wait for the worker at shutdown, s (an LFPIO iteration takes ~30 ms).
+WORKER_JOIN_S = 1.2
+#: Longest time close() takes (the worker, then the subscribers' acknowledgements), s.
+CLOSE_S = 1.6
+
+SPECS = (
+    ParameterSpec('algorithm', 'lfpio', 'Optimiser: lfpio (paper), pio, de (rand/1/bin), '
+                  'scipy_de, lm (output-error Levenberg-Marquardt).', choices=ALGORITHMS),
+    ParameterSpec('population', 50, 'Swarm / population size N_p (paper: 50).', low=4,
+                  high=100000),
+    ParameterSpec('iterations', 50, 'Iterations N_cm (paper: 50).', low=1, high=10 ** 7),
+    ParameterSpec('max_evaluations', 0, 'Fitness-evaluation budget per window (0: iterations '
+                  'only).', low=0, high=10 ** 12),
+    ParameterSpec('seed', 1, 'Base seed; window seed = window_seed(seed, window start).',
+                  low=0, high=2 ** 62, read_only=True),
+    ParameterSpec('window_length', 50, 'Samples per window (50 = 1.5 s at 0.03 s).', low=2,
+                  high=100000, read_only=True),
+    ParameterSpec('hop', 0, 'Samples between window starts (0: window_length, no overlap).',
+                  low=0, high=100000, read_only=True),
+    ParameterSpec('sample_period', DEFAULT_SAMPLE_PERIOD, 'Expected spacing of the samples, '
+                  's; any other step is a gap.', low=1e-4, high=60.0, read_only=True),
+    ParameterSpec('warm_start', False, 'Start each optimisation from the previous estimate '
+                  '(replaces one random candidate; breaks equality with offline runs).'),
+    ParameterSpec('uncertainty', True, 'Publish Cramer-Rao standard errors in effort.'),
+    ParameterSpec('max_backlog', 10, 'Windows that may wait; when full the oldest is dropped.',
+                  low=1, high=100000),
+    ParameterSpec('max_pending', 1000, 'Samples of one topic that may wait for their partner.',
+                  low=1, high=10 ** 6, read_only=True),
+    ParameterSpec('wait_for_subscribers', 0, 'Publish the first estimate only once '
+                  '/reentry/estimated_parameters and /reentry/identifier/status each have this '
+                  'many subscribers (e.g. 1: the recorder); waits at most wait_timeout s.',
+                  low=0, high=100, read_only=True),
+    ParameterSpec('wait_timeout', 30.0, 'Longest wait for those subscribers, s; then the '
+                  'estimates are published anyway, with a warning.', low=0.0, high=86400.0,
+                  read_only=True),
+    ParameterSpec('warm_up', True, 'Before the first window, run the optimiser once on a '
+                  'steady trimmed flight so that its kernels are compiled (or loaded from '
+                  "numba's cache) before telemetry arrives.", read_only=True),
+    ParameterSpec('max_windows', 0, 'Exit after publishing this many estimates (0: never).',
+                  low=0, high=10 ** 9, read_only=True),
+)
+
+
+class WindowQueue:
+    """Bounded FIFO of windows; putting into a full queue drops the oldest (returns it)."""
+
+    def __init__(self, capacity):
+        self.capacity = capacity
+        self._items = collections.deque()
+        self._condition = threading.Condition()
+
+    def put(self, item):
+        """Append ``item``; return the dropped oldest item, or None."""
+        with self._condition:
+            dropped = None
+            while len(self._items) >= self.capacity:
+                dropped = self._items.popleft()
+            self._items.append(item)
+            self._condition.notify()
+            return dropped
+
+    def get(self, timeout):
+        """Return the oldest item, or None after ``timeout`` s."""
+        with self._condition:
+            if not self._items:
+                self._condition.wait(timeout)
+            return self._items.popleft() if self._items else None
+
+    def __len__(self):
+        with self._condition:
+            return len(self._items)
+
+    def wake(self):
+        """Wake a waiting :meth:`get`."""
+        with self._condition:
+            self._condition.notify_all()
+
+
+class IdentifierNode(ReentryNode):
+    """Identify a11..a62 window by window from live (or replayed) telemetry."""
+
+    NODE_NAME = NODE_NAME
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = self.declare_specs(SPECS)
+        reason = self._budget_reason(p)
+        if reason:
+            raise StartupError(reason)
+        self.seed = p['seed']
+        self.warm_up = p['warm_up']
+        self._subscribers_needed = p['wait_for_subscribers']
+        self._subscribers_timeout = p['wait_timeout']
+        self.max_windows = p['max_windows']
+        self._settings_lock = threading.Lock()
+        self._settings = {k: p[k] for k in ('algorithm', 'population', 'iterations',
+                                            'max_evaluations', 'warm_start', 'uncertainty')}
+        try:
+            self.pairer = StampPairer(p['max_pending'])
+            self.assembler = WindowAssembler(p['window_length'], p['hop'] or None,
+                                             p['sample_period'])
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        self.rejections = RejectionLog(self.get_logger(), REJECTION_KINDS)
+        self.queue = WindowQueue(p['max_backlog'])
+        self.dropped_windows = 0
+        self.estimated = 0
+        self.failed_windows = 0
+        self.stopped_windows = 0
+        self._stop = threading.Event()
+        self.done = threading.Event()
+        self._counts_lock = threading.Lock()
+        self._estimate_pub = self.create_publisher(
+            m.TOPIC_CLASSES[m.ESTIMATED_PARAMETERS_TOPIC], m.ESTIMATED_PARAMETERS_TOPIC,
+            m.qos_profile(m.ESTIMATED_PARAMETERS_TOPIC))
+        self._status_pub = self.create_publisher(
+            m.TOPIC_CLASSES[m.STATUS_TOPIC], m.STATUS_TOPIC, m.qos_profile(m.STATUS_TOPIC))
+        self.create_subscription(m.TOPIC_CLASSES[m.STATES_TOPIC], m.STATES_TOPIC,
+                                 self._on_states, m.qos_profile(m.STATES_TOPIC))
+        self.create_subscription(m.TOPIC_CLASSES[m.CONTROLS_TOPIC], m.CONTROLS_TOPIC,
+                                 self._on_controls, m.qos_profile(m.CONTROLS_TOPIC))
+        self.on_parameters_set(self._parameter_set)
+        self._worker = threading.Thread(target=self._work, name='identifier-worker',
+                                        daemon=True)
+        self._worker.start()
+        a = self.assembler
+        self.get_logger().info(
+            f'identifying windows of {a.length} samples every {a.hop} (sample period '
+            f'{a.sample_period:g} s) with {p["algorithm"]}, population {p["population"]}, '
+            f'iterations {p["iterations"]}, seed {self.seed}')
+
+    # --- parameters ----------------------------------------------------------------------
+    @staticmethod
+    def _budget_reason(values):
+        if values['algorithm'] == 'scipy_de' and values['max_evaluations'] and \
+                values['max_evaluations'] < values['population']:
+            return (f'max_evaluations {values["max_evaluations"]} is below the population '
+                    f'{values["population"]} (scipy_de evaluates the whole population first)')
+        return None
+
+    def check_combination(self, changed):
+        """Reject a budget scipy_de cannot start with."""
+        names = ('algorithm', 'population', 'max_evaluations')
+        if not any(n in changed for n in names):
+            return None
+        return self._budget_reason({n: self.current(n, changed) for n in names})
+
+    def _parameter_set(self, name, value):
+        if name in ('algorithm', 'population', 'iterations', 'max_evaluations', 'warm_start',
+                    'uncertainty'):
+            with self._settings_lock:
+                self._settings[name] = value
+            self.get_logger().info(f'{name} set to {value} (from the next window)')
+        elif name == 'max_backlog':
+            self.queue.capacity = int(value)
+
+    # --- samples -------------------------------------------------------------------------
+    def _on_states(self, msg):
+        self._add_sample(STATES, msg, STATE_NAMES, m.STATES_TOPIC)
+
+    def _on_controls(self, msg):
+        self._add_sample(CONTROLS, msg, INPUT_NAMES, m.CONTROLS_TOPIC)
+
+    def _add_sample(self, which, msg, names, topic):
+        try:
+            values = m.read_named_vector(msg, names)
+        except m.MessageError as exc:
+            with self._counts_lock:
+                self.rejections.add(exc.kind, f'rejected a {topic} message: {exc}')
+            return
+        stamp_ns = m.stamp_to_ns(msg.header.stamp)
+        with self._counts_lock:
+            before = self.pairer.counts['duplicate_stamp']
+            pairs = self.pairer.add(which, stamp_ns, values)
+            if self.pairer.counts['duplicate_stamp'] > before:
+                self.rejections.add('duplicate_stamp', f'rejected a {topic} message: stamp '
+                                    f'{stamp_ns / 1e9:.3f} s repeated')
+            received = time.monotonic()
+            for stamp, state, control in pairs:
+                before = self.assembler.counts['duplicate_stamp']
+                windows = self.assembler.add(stamp, state, control)
+                if self.assembler.counts['duplicate_stamp'] > before:
+                    self.rejections.add('duplicate_stamp', 'rejected a sample with a repeated '
+                                        'stamp')
+                for window in windows:
+                    dropped = self.queue.put((window, received))
+                    if dropped is not None:
+                        self.dropped_windows += 1
+                        if self.dropped_windows == 1:
+                            self.get_logger().warning(
+                                f'backlog full ({self.queue.capacity} windows): dropped window '
+                                f'{dropped[0].index} (the oldest waiting); further drops are '
+                                'counted in the status')
+
+    # --- identification ------------------------------------------------------------------
+    def _should_stop(self, iteration, best_fitness, evaluations):
+        return self._stop.is_set()
+
+    def _warm_up(self):
+        started = time.perf_counter()
+        with self._settings_lock:
+            settings = dict(self._settings)
+        n = self.assembler.length
+        state = trim().state
+        try:
+            identify_window(np.arange(n) * self.assembler.sample_period,
+                            np.tile(state, (n, 1)), np.zeros((n, len(INPUT_NAMES))),
+                            algorithm=settings['algorithm'], seed=0, population=4,
+                            iterations=1, max_evaluations=None,
+                            callback=self._should_stop, uncertainty=settings['uncertainty'])
+        except Exception as exc:  # noqa: B902 - a failed warm-up only costs latency later
+            self.get_logger().warning(f'warm-up failed: {type(exc).__name__}: {exc}')
+            return
+        self.get_logger().info(f'optimiser ready (warm-up {time.perf_counter() - started:.2f} '
+                               's)')
+
+    def _work(self):
+        if self.warm_up:
+            self._warm_up()
+        previous = None
+        while not self._stop.is_set():
+            item = self.queue.get(timeout=0.1)
+            if item is None:
+                continue
+            window, received = item
+            with self._settings_lock:
+                settings = dict(self._settings)
+            seed = window_seed(self.seed, window.start)
+            self.get_logger().info(f'identifying window {window.index} [{window.start:.3f}, '
+                                   f'{window.end:.3f}] s (backlog {len(self.queue)})')
+            try:
+                estimate = identify_window(
+                    window.times, window.states, window.inputs,
+                    algorithm=settings['algorithm'], seed=seed, index=window.index,
+                    population=settings['population'], iterations=settings['iterations'],
+                    max_evaluations=settings['max_evaluations'] or None,
+                    initial=previous if settings['warm_start'] else None,
+                    callback=self._should_stop, uncertainty=settings['uncertainty'])
+            except Exception as exc:  # noqa: B902 - one bad window must not stop the node
+                self.failed_windows += 1
+                self.get_logger().error(f'window {window.index}: identification failed: '
+                                        f'{type(exc).__name__}: {exc}')
+                continue
+            if self._stop.is_set():
+                self.stopped_windows += 1
+                self.get_logger().info(f'window {window.index}: stopped at shutdown after '
+                                       f'{estimate.evaluations} evaluations; not published')
+                break
+            previous = estimate.parameters
+            self._publish(window, estimate, seed, received)
+            if self.max_windows and self.estimated >= self.max_windows:
+                self.done.set()
+                break
+
+    def _wait_for_subscribers(self):
+        """Before the first publication: wait for the subscribers asked for (bounded)."""
+        needed = self._subscribers_needed
+        if not needed:
+            return
+        self._subscribers_needed = 0
+        deadline = time.monotonic() + self._subscribers_timeout
+        publishers = (self._estimate_pub, self._status_pub)
+        while any(p.get_subscription_count() < needed for p in publishers):
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f'fewer than {needed} subscribers on the estimates or the status after '
+                    f'{self._subscribers_timeout:g} s; publishing anyway')
+                return
+            if self._stop.wait(0.02):
+                return
+
+    def _publish(self, window, estimate, seed, received):
+        self._wait_for_subscribers()
+        # inf stays inf: the window does not determine that parameter (docs/nodes.md).
+        std = estimate.standard_errors
+        self._estimate_pub.publish(m.parameters_msg(window.end, estimate.parameters,
+                                                    fitness=estimate.fitness, std=std))
+        self.estimated += 1
+        latency = time.monotonic() - received
+        fields = self.status_fields(window, estimate, seed, latency)
+        warnings = []
+        if fields['dropped_windows']:
+            warnings.append(f'{fields["dropped_windows"]} windows dropped')
+        if fields['rejected_samples']:
+            warnings.append(f'{fields["rejected_samples"]} messages rejected')
+        if fields['gaps']:
+            warnings.append(f'{fields["gaps"]} gaps')
+        level = DiagnosticStatus.WARN if warnings else DiagnosticStatus.OK
+        self._status_pub.publish(m.status_msg(window.end, fields, level=level,
+                                              message='; '.join(warnings) or 'ok'))
+        self.get_logger().info(
+            f'window {window.index} [{window.start:.3f}, {window.end:.3f}] s: '
+            f'{estimate.algorithm} fitness {estimate.fitness:.6g}, {estimate.evaluations} '
+            f'evaluations, {estimate.wall_s:.2f} s, latency {latency:.2f} s, backlog '
+            f'{fields["backlog"]}')
+
+    def status_fields(self, window, estimate, seed, latency):
+        """Return the key/values of the status published after ``estimate``."""
+        with self._counts_lock:
+            rejected = dict(self.rejections.counts)
+            pairing = dict(self.pairer.counts)
+            windows = dict(self.assembler.counts)
+            dropped = self.dropped_windows
+        fields = {
+            'window': window.index, 'window_start': window.start, 'window_end': window.end,
+            'algorithm': estimate.algorithm, 'fitness': estimate.fitness,
+            'evaluations': estimate.evaluations, 'iterations': estimate.iterations,
+            'wall_s': estimate.wall_s, 'latency_s': latency, 'backlog': len(self.queue),
+            'dropped_windows': dropped, 'rejected_samples': sum(rejected.values()),
+        }
+        for kind in REJECTION_KINDS:
+            fields[f'rejected_{kind}'] = rejected.get(kind, 0)
+        fields.update({
+            'stamp_resets': windows['stamp_backwards'],
+            'gaps': windows['gaps'], 'unpaired_samples': pairing['unpaired'],
+            'discarded_samples': windows['discarded_samples'],
+            'windows_estimated': self.estimated, 'failed_windows': self.failed_windows,
+            'seed': seed,
+        })
+        return fields
+
+    # --- life cycle ----------------------------------------------------------------------
+    def run(self, shutdown):
+        """Identify until ``max_windows`` estimates are out or a signal; return the status."""
+        spin(self, shutdown, done=self.done)
+        return EXIT_OK
+
+    def close(self):
+        """Stop the worker (within one optimiser iteration) and deliver what was published."""
+        deadline = time.monotonic() + CLOSE_S
+        self._stop.set()
+        self.queue.wake()
+        self._worker.join(WORKER_JOIN_S)
+        if self._worker.is_alive():
+            self.get_logger().warning('the optimiser did not stop in time; exiting anyway')
+        for publisher in (self._estimate_pub, self._status_pub):
+            remaining = deadline - time.monotonic()
+            if publisher.get_subscription_count() and remaining > 0:
+                publisher.wait_for_all_acked(Duration(seconds=remaining))
+        with self._counts_lock:
+            rejected = {k: v for k, v in self.rejections.counts.items() if v}
+        self.get_logger().info(
+            f'{self.estimated} windows estimated, {self.dropped_windows} dropped, '
+            f'{self.failed_windows} failed, {len(self.queue)} left waiting; rejected '
+            f'{rejected or "none"}, gaps {self.assembler.counts["gaps"]}')
+
+
+def main(args=None):
+    """Run the identifier node (``ros2 run reentry_id_ros identifier``).
+
+    Ends the process with the exit status (see ``common.run_node``).
+    """
+    return run_node(IdentifierNode, args, exit_process=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

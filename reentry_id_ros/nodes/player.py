@@ -1,0 +1,278 @@
+"""The player node: a recorded ROS 2 MCAP bag back onto the contract topics.
+
+Reads the bag with :class:`~reentry_id_ros.io.bag.BagReader` (streaming, raw CDR: nothing is
+decoded or re-encoded) and publishes ``topics`` with their contract QoS, in log-time order (a
+reorder buffer of :data:`REORDER_MESSAGES` messages smooths the recorder's arrival order), and
+/clock from the log time. Estimates and status are not replayed by default: the point is to feed
+an identifier.
+
+Pacing: ``rate`` > 0 plays at the recorded speed times ``rate``. ``rate`` = 0 plays as fast as
+the identifier consumes without loss: the player predicts the identifier's windows from the
+state stamps (same ``window_length``, ``hop``, ``sample_period`` and rules,
+:mod:`reentry_id_ros.core.windowing`) and, before publishing anything stamped after the end
+of a window, waits until an estimate stamped at that end (or later) arrives on
+/reentry/estimated_parameters (at most ``sync_timeout`` s, then it warns and goes on). With no
+identifier on the graph it only waits for acknowledgements. In both modes, every
+``flow_batch`` state messages it waits until every subscriber has acknowledged what was
+published (as the simulator does).
+
+A file that is missing, empty or not MCAP, or a topic of another type, stops the node with a
+one-line error (exit status 2). A truncated file (a killed recorder) is played up to its last
+complete chunk, then a warning says where it stopped.
+"""
+import heapq
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+
+from reentry_id_ros import messages as m
+from reentry_id_ros.core.windowing import DEFAULT_SAMPLE_PERIOD, WindowAssembler
+from reentry_id_ros.io.bag import BagError, BagReader, BagTypeMismatch
+from reentry_id_ros.nodes.common import (cdr_stamp_ns, EXIT_CONFIGURATION, EXIT_FAILURE, EXIT_OK,
+                                         ParameterSpec, pause, ReentryNode, run_node,
+                                         StartupError, topic_list_check, wait_acknowledged,
+                                         wait_for_subscribers)
+
+NODE_NAME = 'player'
+DEFAULT_TOPICS = (m.STATES_TOPIC, m.CONTROLS_TOPIC, m.WIND_TOPIC, m.TRUTH_PARAMETERS_TOPIC)
+PLAYABLE_TOPICS = tuple(t for t in m.TOPIC_TYPES if t != m.CLOCK_TOPIC)
+#: Messages held to publish in log-time order.
+REORDER_MESSAGES = 1000
+_ZERO_STATE = np.zeros(10)
+_ZERO_INPUT = np.zeros(3)
+
+
+def _not_empty(text):
+    return None if text else 'give the MCAP file to play (bag:=path/to/file.mcap)'
+
+
+SPECS = (
+    ParameterSpec('bag', '', 'ROS 2 MCAP file to play.', read_only=True, check=_not_empty),
+    ParameterSpec('rate', 1.0, 'Speed: 1.0 as recorded, 2.0 twice as fast; 0 as fast as the '
+                  'identifier consumes (waits for the estimate of each window).',
+                  low=0.0, high=1000.0),
+    ParameterSpec('topics', list(DEFAULT_TOPICS), 'Topics to play (contract topics).',
+                  read_only=True, check=topic_list_check(PLAYABLE_TOPICS)),
+    ParameterSpec('publish_clock', True, 'Publish /clock from the log time.', read_only=True),
+    ParameterSpec('wait_for_subscribers', 0, 'Start only when /reentry/states and '
+                  '/reentry/controls each have this many subscribers.', low=0, high=100,
+                  read_only=True),
+    ParameterSpec('wait_timeout', 30.0, 'Give up (exit status 1) when the subscribers are not '
+                  'there after this many s; 0 waits for ever.', low=0.0, high=86400.0,
+                  read_only=True),
+    ParameterSpec('start_delay', 0.0, 'Pause before the first message, s.', low=0.0,
+                  high=3600.0, read_only=True),
+    ParameterSpec('window_length', 50, 'rate 0: the identifier\'s window_length.', low=2,
+                  high=100000, read_only=True),
+    ParameterSpec('hop', 0, 'rate 0: the identifier\'s hop (0: window_length).', low=0,
+                  high=100000, read_only=True),
+    ParameterSpec('sample_period', DEFAULT_SAMPLE_PERIOD, 'rate 0: the identifier\'s '
+                  'sample_period, s.', low=1e-4, high=60.0, read_only=True),
+    ParameterSpec('sync_timeout', 60.0, 'rate 0: longest wait for the estimate of a window, s.',
+                  low=0.01, high=86400.0),
+    ParameterSpec('flow_batch', 50, 'State messages between waits for acknowledgements '
+                  '(0: never wait).', low=0, high=1000),
+    ParameterSpec('ack_timeout', 5.0, 'Longest wait for acknowledgements, s.', low=0.01,
+                  high=600.0),
+)
+
+
+class PlayerNode(ReentryNode):
+    """Publish a recorded bag onto the contract topics (see the module docstring)."""
+
+    NODE_NAME = NODE_NAME
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = self.declare_specs(SPECS)
+        self.params = p
+        self.topics = list(p['topics'])
+        try:
+            self.reader = BagReader(p['bag'], topics=self.topics, raw=True,
+                                    on_channel=self._check_channel)
+        except BagError as exc:
+            raise StartupError(str(exc)) from None
+        try:
+            self.predictor = WindowAssembler(p['window_length'], p['hop'] or None,
+                                             p['sample_period'])
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        self._rate = p['rate']
+        self._rate_changed = False
+        self.on_parameters_set(self._parameter_set)
+        self.publishers_by_topic = {
+            topic: self.create_publisher(m.TOPIC_CLASSES[topic], topic, m.qos_profile(topic))
+            for topic in self.topics}
+        self._clock_pub = self.create_publisher(m.TOPIC_CLASSES[m.CLOCK_TOPIC], m.CLOCK_TOPIC,
+                                                m.qos_profile(m.CLOCK_TOPIC)) \
+            if p['publish_clock'] else None
+        self.latest_estimate_ns = -1
+        self.create_subscription(m.TOPIC_CLASSES[m.ESTIMATED_PARAMETERS_TOPIC],
+                                 m.ESTIMATED_PARAMETERS_TOPIC, self._on_estimate,
+                                 m.qos_profile(m.ESTIMATED_PARAMETERS_TOPIC), raw=True)
+        self.counts = dict.fromkeys(self.topics, 0)
+        self.sync_timeouts = 0
+        self.ack_timeouts = 0
+        self.get_logger().info(f'playing {self.reader.path} ({", ".join(self.topics)}) at '
+                               f'rate {self._rate:g}')
+
+    def _check_channel(self, topic, msgtype, encoding):
+        expected = m.TOPIC_TYPES.get(topic)
+        if topic in self.topics and (msgtype != expected or encoding != 'cdr'):
+            raise BagTypeMismatch(f'{self.reader.path}: topic {topic} has type '
+                                  f'{msgtype or "?"} ({encoding}), expected {expected} (cdr)')
+
+    def _parameter_set(self, name, value):
+        if name == 'rate':
+            self._rate = float(value)
+            self._rate_changed = True
+
+    def _on_estimate(self, data):
+        try:
+            self.latest_estimate_ns = max(self.latest_estimate_ns, cdr_stamp_ns(data))
+        except ValueError:
+            pass
+
+    # --- playing -------------------------------------------------------------------------
+    def _ordered(self):
+        heap = []
+        for sequence, (topic, _, log_ns, data) in enumerate(self.reader):
+            heapq.heappush(heap, (log_ns, sequence, topic, data))
+            if len(heap) > REORDER_MESSAGES:
+                yield heapq.heappop(heap)
+        while heap:
+            yield heapq.heappop(heap)
+
+    def _wait_acknowledged(self, shutdown):
+        if not wait_acknowledged(list(self.publishers_by_topic.values()),
+                                 self.get_parameter('ack_timeout').value, shutdown) \
+                and not shutdown.is_set():
+            self.ack_timeouts += 1
+            if self.ack_timeouts == 1:
+                self.get_logger().warning('a subscriber did not acknowledge within '
+                                          'ack_timeout; going on')
+
+    def _wait_for_estimate(self, end_ns, shutdown, executor):
+        """Wait for the estimate of the window ending at ``end_ns``; False on shutdown."""
+        if self.count_publishers(m.ESTIMATED_PARAMETERS_TOPIC) == 0:
+            return not shutdown.is_set()
+        deadline = time.monotonic() + self.get_parameter('sync_timeout').value
+        while self.latest_estimate_ns < end_ns:
+            if shutdown.is_set():
+                return False
+            if time.monotonic() > deadline:
+                self.sync_timeouts += 1
+                if self.sync_timeouts == 1:
+                    self.get_logger().warning(
+                        f'no estimate for the window ending at {end_ns / 1e9:.3f} s within '
+                        'sync_timeout; going on (further timeouts are counted)')
+                return True
+            executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def run(self, shutdown):
+        """Play the bag (or until shutdown); return the exit status."""
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        try:
+            return self._play(shutdown, executor)
+        except BagError as exc:
+            self.get_logger().error(str(exc))
+            return EXIT_CONFIGURATION
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=0.0)
+
+    def _play(self, shutdown, executor):
+        p = self.params
+        requirements = {self.publishers_by_topic[t]: p['wait_for_subscribers']
+                        for t in (m.STATES_TOPIC, m.CONTROLS_TOPIC) if t in self.topics}
+        try:
+            if not wait_for_subscribers(self, requirements, shutdown, p['wait_timeout'],
+                                        executor):
+                return EXIT_OK
+        except TimeoutError as exc:
+            self.get_logger().error(str(exc))
+            return EXIT_FAILURE
+        if not pause(shutdown, p['start_delay'], executor):
+            return EXIT_OK
+        window_ends = []        # predicted ends of the identifier's windows, ns, ascending
+        anchor_wall = anchor_log = None
+        last_clock = None
+        states = published = 0
+        started = time.monotonic()
+        for log_ns, _, topic, data in self._ordered():
+            if shutdown.is_set():
+                break
+            if self._rate == 0:
+                while window_ends and log_ns > window_ends[0]:
+                    if not self._wait_for_estimate(window_ends.pop(0), shutdown, executor):
+                        break
+            else:
+                if anchor_wall is None or self._rate_changed:
+                    self._rate_changed = False
+                    anchor_wall, anchor_log = time.monotonic(), log_ns
+                target = anchor_wall + (log_ns - anchor_log) / 1e9 / self._rate
+                while not shutdown.is_set() and not self._rate_changed:
+                    remaining = target - time.monotonic()
+                    if remaining <= 0:
+                        break
+                    executor.spin_once(timeout_sec=min(remaining, 0.05))
+            if shutdown.is_set():
+                break
+            if self._clock_pub is not None and (last_clock is None or log_ns > last_clock):
+                sec, nanosec = divmod(log_ns, 1_000_000_000)
+                self._clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+                last_clock = log_ns
+            self.publishers_by_topic[topic].publish(data)
+            self.counts[topic] += 1
+            published += 1
+            if topic == m.STATES_TOPIC:
+                states += 1
+                try:
+                    stamp = cdr_stamp_ns(data)
+                except ValueError:
+                    stamp = log_ns
+                window_ends.extend(w.end_ns for w in
+                                   self.predictor.add(stamp, _ZERO_STATE, _ZERO_INPUT))
+                batch = self.get_parameter('flow_batch').value
+                if batch and states % batch == 0:
+                    self._wait_acknowledged(shutdown)
+            if published % 10 == 0:
+                executor.spin_once(timeout_sec=0.0)
+        self._wait_acknowledged(shutdown)
+        if self._rate == 0:
+            while window_ends and not shutdown.is_set():
+                self._wait_for_estimate(window_ends.pop(0), shutdown, executor)
+        wall = time.monotonic() - started
+        how = 'stopped by ' + (shutdown.signal_name or 'request') if shutdown.is_set() \
+            else 'played'
+        self.get_logger().info(f'{how}: {published} messages in {wall:.2f} s: '
+                               + ', '.join(f'{t} {n}' for t, n in self.counts.items())
+                               + f'; {self.sync_timeouts} sync timeouts')
+        if self.reader.truncation is not None:
+            self.get_logger().warning(f'{self.reader.truncation}; played what was complete')
+        missing = [t for t in self.topics if t not in self.reader.channels]
+        if missing and not shutdown.is_set():
+            self.get_logger().warning(f'{self.reader.path}: no topic(s) {", ".join(missing)}')
+        if published == 0 and not shutdown.is_set():
+            self.get_logger().error(f'{self.reader.path}: nothing to play (none of '
+                                    f'{", ".join(self.topics)})')
+            return EXIT_CONFIGURATION
+        return EXIT_OK
+
+
+def main(args=None):
+    """Run the player node (``ros2 run reentry_id_ros player``).
+
+    Ends the process with the exit status (see ``common.run_node``).
+    """
+    return run_node(PlayerNode, args, exit_process=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

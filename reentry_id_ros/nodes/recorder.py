@@ -1,0 +1,285 @@
+"""The recorder node: contract topics, serialised CDR in, ROS 2 MCAP out (rosbag2 layout).
+
+Subscribes ``topics`` with raw subscriptions (the serialised CDR is written as received, never
+decoded) and each topic's contract QoS (``messages.qos_profile``: the latched truth is
+received even when the recorder joins late), and writes through
+:class:`~reentry_id_ros.io.bag.BagWriter`. The log time of a message is its header stamp
+(simulation time), read from the first 12 bytes of the CDR (/clock: the clock value itself).
+
+Files: ``<output_dir>/<bag_name>.mcap``; with splitting (``max_bag_size`` bytes of messages or
+``max_bag_duration`` s of log time per file) ``<bag_name>_<k>.mcap``, k = 0, 1, ..., each new
+file starting with the last message of every latched (transient local) topic so that it holds
+the truth parameters too. Every ``flush_period`` s the chunk in progress is closed and the file
+flushed, so a recorder killed with SIGKILL leaves a file readable up to its last flush. On
+SIGINT or SIGTERM it takes what is still queued (up to 1 s), writes the summary and closes the
+file. Nothing received is dropped: received and written counts per topic are logged at the end
+and stored in each file's ``reentry_id_recorder`` metadata record.
+"""
+import json
+import os
+import sys
+import threading
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy
+
+from reentry_id_ros import messages as m
+from reentry_id_ros.io.bag import BagWriter
+from reentry_id_ros.nodes.common import (cdr_stamp_ns, EXIT_FAILURE, EXIT_OK, ParameterSpec,
+                                         ReentryNode, RejectionLog, run_node, spin,
+                                         spin_briefly, StartupError, topic_list_check)
+
+NODE_NAME = 'recorder'
+#: Recorded unless ``topics`` says otherwise (/clock is not: it repeats the stamps).
+DEFAULT_TOPICS = (m.STATES_TOPIC, m.CONTROLS_TOPIC, m.WIND_TOPIC, m.TRUTH_PARAMETERS_TOPIC,
+                  m.ESTIMATED_PARAMETERS_TOPIC, m.STATUS_TOPIC)
+#: Name of the metadata record with the recorder's counts.
+COUNTS_METADATA_NAME = 'reentry_id_recorder'
+DRAIN_SECONDS = 1.0
+
+
+def _bag_name_check(name):
+    if name and (os.sep in name or name in ('.', '..') or name.startswith('-')):
+        return f'{name!r} is not a plain file name'
+    return None
+
+
+def _not_empty(text):
+    return None if text else 'must not be empty'
+
+
+SPECS = (
+    ParameterSpec('topics', list(DEFAULT_TOPICS), 'Topics to record; any of the contract topics '
+                  '(docs/topics.md).', read_only=True,
+                  check=topic_list_check(tuple(m.TOPIC_TYPES))),
+    ParameterSpec('output_dir', 'bags', 'Directory of the bag files; it must exist and be '
+                  'writable unless create_output_dir is true.', read_only=True, check=_not_empty),
+    ParameterSpec('create_output_dir', False, 'Create output_dir (with parents) when missing.',
+                  read_only=True),
+    ParameterSpec('bag_name', '', 'File name without .mcap; empty: reentry_<UTC date-time>. An '
+                  'existing file is never overwritten.', read_only=True, check=_bag_name_check),
+    ParameterSpec('max_bag_size', 0, 'Start a new file after this many bytes of messages '
+                  '(0: never).', low=0, high=2 ** 62, read_only=True),
+    ParameterSpec('max_bag_duration', 0.0, 'Start a new file when the current one spans this '
+                  'many s of log (simulation) time (0: never).', low=0.0, high=1e9,
+                  read_only=True),
+    ParameterSpec('flush_period', 1.0, 'Close the chunk in progress and flush the file every '
+                  'this many s of wall time.', low=0.01, high=3600.0),
+    ParameterSpec('chunk_size', 256 * 1024, 'MCAP chunk size, bytes.', low=1024,
+                  high=64 * 1024 * 1024, read_only=True),
+    ParameterSpec('compression', 'none', 'Chunk compression.', choices=('none', 'zstd', 'lz4'),
+                  read_only=True),
+)
+
+
+class RecorderNode(ReentryNode):
+    """Record raw CDR messages of the contract topics into ROS 2 MCAP files."""
+
+    NODE_NAME = NODE_NAME
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = self.declare_specs(SPECS)
+        self.params = p
+        self.topics = list(p['topics'])
+        self.output_dir = Path(p['output_dir'])
+        self._prepare_output_dir(p['create_output_dir'])
+        name = p['bag_name'] or 'reentry_' + datetime.now(timezone.utc).strftime(
+            '%Y%m%d-%H%M%S')
+        self.bag_name = name
+        self.splitting = p['max_bag_size'] > 0 or p['max_bag_duration'] > 0
+        self.paths = []
+        self.received = dict.fromkeys(self.topics, 0)
+        self.written = dict.fromkeys(self.topics, 0)
+        self.repeated = 0
+        self._latched = {}
+        self._failed = None
+        self._failure = threading.Event()
+        self._file_bytes = 0
+        self._file_first_ns = None
+        self._last_ns = 0
+        self.rejections = RejectionLog(self.get_logger())
+        self.writer = None
+        self._open_next_file()
+        self.subscriptions_by_topic = {}
+        for topic in self.topics:
+            qos = m.qos_profile(topic)
+            if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                self._latched[topic] = None
+            self.subscriptions_by_topic[topic] = self.create_subscription(
+                m.TOPIC_CLASSES[topic], topic, self._callback(topic), qos, raw=True)
+        self._flush_timer = None
+        self._start_flush_timer(p['flush_period'])
+        self.on_parameters_set(self._parameter_set)
+        self.get_logger().info(f'recording {", ".join(self.topics)} to {self.paths[-1]}')
+
+    # --- files ---------------------------------------------------------------------------
+    def _prepare_output_dir(self, create):
+        directory = self.output_dir
+        if not directory.exists():
+            if not create:
+                raise StartupError(f'output_dir {str(directory)!r} does not exist (create it or '
+                                   'set create_output_dir:=true)')
+            try:
+                directory.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise StartupError(f'cannot create output_dir {str(directory)!r}: '
+                                   f'{exc.strerror or exc}') from None
+        if not directory.is_dir():
+            raise StartupError(f'output_dir {str(directory)!r} is not a directory')
+        if not os.access(directory, os.W_OK | os.X_OK):
+            raise StartupError(f'output_dir {str(directory)!r} is not writable')
+
+    def _next_path(self):
+        if self.splitting:
+            return self.output_dir / f'{self.bag_name}_{len(self.paths)}.mcap'
+        return self.output_dir / f'{self.bag_name}.mcap'
+
+    def _open_next_file(self):
+        path = self._next_path()
+        if path.exists():
+            message = f'{path} exists; it is not overwritten (choose another bag_name)'
+            if self.writer is None:
+                raise StartupError(message)
+            raise OSError(message)
+        compression = None if self.params['compression'] == 'none' \
+            else self.params['compression']
+        try:
+            writer = BagWriter(path, chunk_size=self.params['chunk_size'],
+                               compression=compression)
+        except OSError as exc:
+            if self.writer is None:
+                raise StartupError(f'cannot write {path}: {exc.strerror or exc}') from None
+            raise
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        for topic in self.topics:
+            writer.register(topic, m.TOPIC_TYPES[topic], m.qos_profile(topic))
+        self.writer = writer
+        self.paths.append(path)
+        self._file_bytes = 0
+        self._file_first_ns = None
+        # A new split starts with the latched messages (e.g. the truth parameters).
+        for topic, latched in self._latched.items():
+            if latched is not None:
+                writer.write(topic, latched[0], latched[1])
+                self.repeated += 1
+
+    def _close_file(self):
+        writer = self.writer
+        if writer is None or writer.closed:
+            return
+        writer.add_metadata(COUNTS_METADATA_NAME, {
+            'file_index': str(len(self.paths) - 1),
+            'received': json.dumps(self.received, sort_keys=True),
+            'written': json.dumps(self.written, sort_keys=True),
+            'written_this_file': json.dumps(writer.counts, sort_keys=True),
+        })
+        writer.close()
+
+    def _split_if_due(self, stamp_ns):
+        if not self.splitting or self._file_first_ns is None:
+            return
+        size = self.params['max_bag_size']
+        duration = self.params['max_bag_duration']
+        if (size and self._file_bytes >= size) or \
+                (duration and (stamp_ns - self._file_first_ns) / 1e9 >= duration):
+            self._close_file()
+            self._open_next_file()
+            self.get_logger().info(f'continuing in {self.paths[-1]}')
+
+    # --- messages ------------------------------------------------------------------------
+    def _callback(self, topic):
+        def record(data):
+            self.received[topic] += 1
+            if self._failed is not None:
+                return
+            try:
+                stamp_ns = cdr_stamp_ns(data)
+            except ValueError as exc:
+                stamp_ns = self._last_ns
+                self.rejections.add('unreadable_stamp', f'{topic}: {exc}; logged at the last '
+                                    'stamp')
+            if stamp_ns < 0:
+                self.rejections.add('negative_stamp', f'{topic}: stamp before 0 s; logged at 0')
+                stamp_ns = 0
+            try:
+                self._split_if_due(stamp_ns)
+                self.writer.write(topic, stamp_ns, data)
+            except OSError as exc:
+                self._fail(f'cannot write {self.paths[-1]}: {exc.strerror or exc}')
+                return
+            self.written[topic] += 1
+            self._file_bytes += len(data)
+            if self._file_first_ns is None:
+                self._file_first_ns = stamp_ns
+            self._last_ns = stamp_ns
+            if topic in self._latched:
+                self._latched[topic] = (stamp_ns, bytes(data))
+        return record
+
+    def _start_flush_timer(self, period):
+        if self._flush_timer is not None:
+            self.destroy_timer(self._flush_timer)
+        self._flush_timer = self.create_timer(period, self._flush,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _flush(self):
+        if self.writer is not None and not self.writer.closed and self._failed is None:
+            try:
+                self.writer.flush()
+            except OSError as exc:
+                self._fail(f'cannot write {self.paths[-1]}: {exc.strerror or exc}')
+
+    def _fail(self, reason):
+        self._failed = reason
+        self._failure.set()
+        self.get_logger().error(reason)
+
+    def _parameter_set(self, name, value):
+        if name == 'flush_period' and self._flush_timer is not None:
+            self._start_flush_timer(value)
+
+    # --- life cycle ----------------------------------------------------------------------
+    def run(self, shutdown):
+        """Record until a signal (or a write failure); return the exit status."""
+        spin(self, shutdown, done=self._failure)
+        # Take what is already queued: stop once nothing came for 0.1 s (at most 1 s).
+        deadline = time.monotonic() + DRAIN_SECONDS
+        while time.monotonic() < deadline and self._failed is None:
+            before = sum(self.received.values())
+            spin_briefly(self, 0.1)
+            if sum(self.received.values()) == before:
+                break
+        return EXIT_FAILURE if self._failed is not None else EXIT_OK
+
+    def close(self):
+        """Close the current file (summary and footer) and log the counts."""
+        try:
+            self._close_file()
+        except OSError as exc:
+            self.get_logger().error(f'cannot close {self.paths[-1]}: {exc.strerror or exc}')
+        received = sum(self.received.values())
+        written = sum(self.written.values())
+        verdict = 'all written' if received == written else \
+            f'{received - written} NOT written'
+        self.get_logger().info(
+            f'recorded {written} of {received} received messages ({verdict}) into '
+            f'{", ".join(str(p) for p in self.paths)}; received '
+            + json.dumps(self.received, sort_keys=True) + ' written '
+            + json.dumps(self.written, sort_keys=True))
+
+
+def main(args=None):
+    """Run the recorder node (``ros2 run reentry_id_ros recorder``).
+
+    Ends the process with the exit status (see ``common.run_node``).
+    """
+    return run_node(RecorderNode, args, exit_process=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,227 @@
+"""The simulator node: the paper's "actual system" flying in winds, published over DDS.
+
+Steps :class:`~reentry_id_ros.core.simulation.FlightSimulator` (the trimmed,
+stability-augmented Winged-Cone, eq. (8), in the wind of eqs. (5)-(7) with repeated 3-2-1-1
+inputs, eq. (9)) and publishes, each 0.03 s step, /clock, /reentry/states, /reentry/controls and
+/reentry/wind stamped with simulation time, after /reentry/truth_parameters once (latched).
+It exits when the flight is over.
+
+Pacing: ``rate`` is the real-time factor (1.0 real time, 10.0 ten times faster); 0 runs as
+fast as the subscribers take the samples. Flow control (both modes): after every
+``flow_batch`` steps the node waits until every matched reliable subscriber has acknowledged
+all samples (``Publisher.wait_for_all_acked``, at most ``ack_timeout`` s). A publisher thus
+never has more than ``flow_batch`` unacknowledged samples per topic, far below the contract's
+keep-last depth of 1000, so its history never overwrites an undelivered sample; a subscriber
+loses samples only if its application stops taking them for more than 1000 samples.
+"""
+import json
+import sys
+import time
+
+from rclpy.executors import SingleThreadedExecutor
+
+from reentry_id_ros import messages as m
+from reentry_id_ros.core.excitation import ExcitationSchedule, MAX_AMPLITUDE_DEG
+from reentry_id_ros.core.integration import MODELS
+from reentry_id_ros.core.simulation import FlightSimulator, SimulationConfig
+from reentry_id_ros.core.wind import WIND_LEVELS
+from reentry_id_ros.nodes.common import (EXIT_FAILURE, EXIT_OK, ParameterSpec, pause,
+                                         ReentryNode, run_node, StartupError,
+                                         wait_acknowledged, wait_for_subscribers)
+
+NODE_NAME = 'simulator'
+
+
+def _amplitudes_check(values):
+    if len(values) != 3:
+        return f'needs 3 values (elevator, aileron, rudder), got {len(values)}'
+    bad = [a for a in values if not abs(a) <= MAX_AMPLITUDE_DEG]
+    if bad:
+        return f'{bad} deg outside the eq. (9) limit of +/-{MAX_AMPLITUDE_DEG:g} deg'
+    return None
+
+
+SPECS = (
+    ParameterSpec('wind', 'normal', 'Wind level: none; normal (150 m/s gust, 100 m/s shear, '
+                  '20 dB turbulence); strong (240 m/s, 160 m/s, 40 dB).',
+                  choices=tuple(WIND_LEVELS), read_only=True),
+    ParameterSpec('seed', 1, 'Seed of every random draw (wind, noise): same seed, same flight.',
+                  low=0, high=2 ** 31 - 1, read_only=True),
+    ParameterSpec('duration', 30.0, 'Flight time, s (samples = duration / dt + 1).',
+                  low=0.001, high=86400.0, read_only=True),
+    ParameterSpec('dt', 0.03, 'RK4 step = sampling period, s (paper: 0.03).',
+                  low=0.001, high=1.0, read_only=True),
+    ParameterSpec('truth_model', 'reduced', 'Actual system: reduced (structure of the preset '
+                  'model) or full (Keshmiri fifth-order fit: model-structure error).',
+                  choices=tuple(MODELS), read_only=True),
+    ParameterSpec('excitation_enabled', True, 'Apply the 3-2-1-1 inputs of eq. (9).',
+                  read_only=True),
+    ParameterSpec('excitation_amplitudes', [1.0, 1.0, 1.0],
+                  '3-2-1-1 amplitudes (elevator, aileron, rudder), deg, each within +/-10.',
+                  read_only=True, check=_amplitudes_check),
+    ParameterSpec('excitation_pulse_width', 0.15, '3-2-1-1 unit pulse width T, s; the '
+                  'sequence (7 T) must fit in one 1.5 s window.',
+                  low=0.001, high=1.5 / 7, read_only=True),
+    ParameterSpec('measurement_noise', False, 'Add white measurement noise to the outputs.',
+                  read_only=True),
+    ParameterSpec('rate', 1.0, 'Real-time factor: 1.0 real time, 10.0 ten times faster, 0 as '
+                  'fast as the subscribers acknowledge (see flow_batch).', low=0.0, high=1000.0),
+    ParameterSpec('flow_batch', 50, 'Steps between waits for every subscriber to acknowledge '
+                  'what was published (0: never wait).', low=0, high=1000),
+    ParameterSpec('ack_timeout', 5.0, 'Longest wait for acknowledgements, s.',
+                  low=0.01, high=600.0),
+    ParameterSpec('wait_for_subscribers', 0, 'Start only when /reentry/states and '
+                  '/reentry/controls each have this many subscribers.',
+                  low=0, high=100, read_only=True),
+    ParameterSpec('wait_for_wind_subscribers', 0, 'Start only when /reentry/wind has this '
+                  'many subscribers.', low=0, high=100, read_only=True),
+    ParameterSpec('wait_timeout', 30.0, 'Give up (exit status 1) when the subscribers are not '
+                  'there after this many s; 0 waits for ever.', low=0.0, high=86400.0,
+                  read_only=True),
+    ParameterSpec('start_delay', 0.0, 'Pause after the subscribers are there, before the '
+                  'first sample, s.', low=0.0, high=3600.0, read_only=True),
+    ParameterSpec('publish_wind', True, 'Publish the wind truth on /reentry/wind.',
+                  read_only=True),
+    ParameterSpec('publish_clock', True, 'Publish simulation time on /clock.', read_only=True),
+)
+
+
+class SimulatorNode(ReentryNode):
+    """Publish a simulated flight: truth once, then clock, states, controls, wind per step."""
+
+    NODE_NAME = NODE_NAME
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = self.declare_specs(SPECS)
+        self.params = p
+        try:
+            excitation = ExcitationSchedule(amplitudes=tuple(p['excitation_amplitudes']),
+                                            pulse_width=p['excitation_pulse_width'],
+                                            enabled=p['excitation_enabled'])
+            self.config = SimulationConfig(wind=p['wind'], seed=p['seed'],
+                                           duration=p['duration'], dt=p['dt'],
+                                           truth_model=p['truth_model'],
+                                           excitation=excitation,
+                                           measurement_noise=p['measurement_noise'])
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        self.simulator = FlightSimulator(self.config)
+        self._rate = p['rate']
+        self._rate_changed = False
+        self.on_parameters_set(self._parameter_set)
+        topics = [m.TRUTH_PARAMETERS_TOPIC, m.STATES_TOPIC, m.CONTROLS_TOPIC]
+        if p['publish_wind']:
+            topics.append(m.WIND_TOPIC)
+        if p['publish_clock']:
+            topics.append(m.CLOCK_TOPIC)
+        self.publishers_by_topic = {
+            topic: self.create_publisher(m.TOPIC_CLASSES[topic], topic, m.qos_profile(topic))
+            for topic in topics}
+        self.counts = dict.fromkeys(topics, 0)
+        self.ack_timeouts = 0
+        self.get_logger().info(
+            f'flight: wind {self.config.wind}, seed {self.config.seed}, '
+            f'{self.config.n_samples} samples of {self.config.dt:g} s, truth model '
+            f'{self.config.truth_model}, rate {self._rate:g}')
+
+    def _parameter_set(self, name, value):
+        if name == 'rate':
+            self._rate = float(value)
+            self._rate_changed = True
+            self.get_logger().info(f'rate set to {self._rate:g}')
+
+    def _publish(self, topic, msg):
+        publisher = self.publishers_by_topic.get(topic)
+        if publisher is not None:
+            publisher.publish(msg)
+            self.counts[topic] += 1
+
+    def _wait_acknowledged(self, shutdown):
+        publishers = [p for t, p in self.publishers_by_topic.items() if t != m.CLOCK_TOPIC]
+        if not wait_acknowledged(publishers, self.get_parameter('ack_timeout').value,
+                                 shutdown) and not shutdown.is_set():
+            self.ack_timeouts += 1
+            if self.ack_timeouts == 1:
+                self.get_logger().warning(
+                    'a subscriber did not acknowledge within ack_timeout; going on (further '
+                    'timeouts are counted)')
+
+    def run(self, shutdown):
+        """Fly the whole flight (or until shutdown); return the exit status."""
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        try:
+            return self._fly(shutdown, executor)
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=0.0)
+
+    def _fly(self, shutdown, executor):
+        p = self.params
+        requirements = {self.publishers_by_topic[m.STATES_TOPIC]: p['wait_for_subscribers'],
+                        self.publishers_by_topic[m.CONTROLS_TOPIC]: p['wait_for_subscribers']}
+        if m.WIND_TOPIC in self.publishers_by_topic:
+            requirements[self.publishers_by_topic[m.WIND_TOPIC]] = \
+                p['wait_for_wind_subscribers']
+        try:
+            if not wait_for_subscribers(self, requirements, shutdown, p['wait_timeout'],
+                                        executor):
+                return EXIT_OK
+        except TimeoutError as exc:
+            self.get_logger().error(str(exc))
+            return EXIT_FAILURE
+        if not pause(shutdown, p['start_delay'], executor):
+            return EXIT_OK
+        sim = self.simulator
+        self.get_logger().info(f'flying from t = {sim.time:g} s')
+        self._publish(m.TRUTH_PARAMETERS_TOPIC, m.parameters_msg(sim.time, sim.truth_parameters))
+        started = time.monotonic()
+        anchor_wall, anchor_sim = started, sim.time
+        batch = self.get_parameter('flow_batch').value
+        steps = 0
+        while not sim.finished and not shutdown.is_set():
+            if self._rate_changed:
+                self._rate_changed = False
+                anchor_wall, anchor_sim = time.monotonic(), sim.time
+            if self._rate > 0:
+                target = anchor_wall + (sim.time - anchor_sim) / self._rate
+                while not shutdown.is_set() and not self._rate_changed:
+                    remaining = target - time.monotonic()
+                    if remaining <= 0:
+                        break
+                    executor.spin_once(timeout_sec=min(remaining, 0.05))
+                if shutdown.is_set() or self._rate_changed:
+                    continue
+            t, x, u, wind = sim.step()
+            self._publish(m.CLOCK_TOPIC, m.clock_msg(t))
+            self._publish(m.STATES_TOPIC, m.states_msg(t, x))
+            self._publish(m.CONTROLS_TOPIC, m.controls_msg(t, u))
+            self._publish(m.WIND_TOPIC, m.wind_msg(t, wind))
+            steps += 1
+            if batch and steps % batch == 0:
+                self._wait_acknowledged(shutdown)
+                batch = self.get_parameter('flow_batch').value
+            if steps % 10 == 0:
+                executor.spin_once(timeout_sec=0.0)
+        self._wait_acknowledged(shutdown)
+        wall = time.monotonic() - started
+        flown = max(steps - 1, 0) * self.config.dt
+        how = 'flight done' if sim.finished else f'stopped by {shutdown.signal_name or "request"}'
+        self.get_logger().info(f'{how}: {steps} samples ({flown:g} s of flight) in {wall:.2f} s '
+                               f'({flown / wall if wall > 0 else 0:.1f}x real time), '
+                               f'{self.ack_timeouts} acknowledgement timeouts')
+        self.get_logger().info('published ' + json.dumps(self.counts, sort_keys=True))
+        return EXIT_OK
+
+
+def main(args=None):
+    """Run the simulator node (``ros2 run reentry_id_ros simulator``).
+
+    Ends the process with the exit status (see ``common.run_node``).
+    """
+    return run_node(SimulatorNode, args, exit_process=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

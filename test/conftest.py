@@ -1,0 +1,201 @@
+"""Fixtures for the node tests: real processes over DDS, localhost only, a fresh domain each.
+
+Every node process gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, RMW_IMPLEMENTATION=
+rmw_fastrtps_cpp, AMENT_PREFIX_PATH = the venv, and a ROS_DOMAIN_ID reserved through
+``domain_coordinator`` for the test (module) that uses it -- never the caller's shell settings.
+"""
+import contextlib
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+NODES = ('simulator', 'recorder', 'identifier', 'player', 'estimate_listener')
+#: Domains this suite takes (the demo and other runs take 1..100 by default).
+DOMAIN_RANGE = (101, 200)
+
+
+def pytest_configure(config):
+    for marker, text in (('linter', 'code style checks'), ('flake8', 'ament_flake8'),
+                         ('pep257', 'ament_pep257'), ('ros', 'starts ROS 2 node processes')):
+        config.addinivalue_line('markers', f'{marker}: {text}')
+
+
+class _DomainSelector:
+    """Domain ids in DOMAIN_RANGE, starting at a place that differs between processes."""
+
+    def __init__(self):
+        low, high = DOMAIN_RANGE
+        self._size = high - low + 1
+        self._next = os.getpid() % self._size
+
+    def __call__(self):
+        value = DOMAIN_RANGE[0] + self._next % self._size
+        self._next += 1
+        return value
+
+
+@contextlib.contextmanager
+def ros_domain():
+    """Reserve a ROS_DOMAIN_ID and yield (domain, environment for node processes)."""
+    import domain_coordinator
+    from reentry_id_ros.nodes.common import ros_environment
+    with domain_coordinator.domain_id(selector=_DomainSelector()) as domain:
+        result = (domain, ros_environment(domain))
+        # domain_coordinator retries its body on OSError; keep test errors out of it.
+        try:
+            yield result
+        except OSError as exc:
+            raise RuntimeError(f'OSError in a ROS test: {exc}') from exc
+
+
+class NodeProcess:
+    """A node started as ``python -m reentry_id_ros.nodes.<node> --ros-args --params-file``."""
+
+    def __init__(self, node, params, env, work_dir, extra_args=()):
+        self.node = node
+        self.work_dir = Path(work_dir)
+        stem = f'{node}_{time.monotonic_ns()}'
+        self.command = [sys.executable, '-m', f'reentry_id_ros.nodes.{node}', '--ros-args']
+        if params:
+            self.params_file = self.work_dir / f'{stem}.yaml'
+            self.params_file.write_text(yaml.safe_dump({node: {'ros__parameters': params}}))
+            self.command += ['--params-file', str(self.params_file)]
+        self.command += list(extra_args)
+        self.log_path = self.work_dir / f'{stem}.log'
+        self._log = open(self.log_path, 'w')
+        self.started = time.monotonic()
+        self.popen = subprocess.Popen(self.command, stdout=self._log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, env=env, cwd=self.work_dir,
+                                      start_new_session=True)
+
+    def log(self):
+        """Return everything the process wrote so far."""
+        return self.log_path.read_text()
+
+    def wait_for_log(self, pattern, timeout=30.0):
+        """Wait until ``pattern`` (regex) appears in the log; return the match."""
+        deadline = time.monotonic() + timeout
+        regex = re.compile(pattern)
+        while True:
+            match = regex.search(self.log())
+            if match:
+                return match
+            if self.popen.poll() is not None:
+                match = regex.search(self.log())
+                if match:
+                    return match
+                raise AssertionError(f'{self.node} exited ({self.popen.returncode}) before '
+                                     f'logging {pattern!r}:\n{self.log()}')
+            if time.monotonic() > deadline:
+                raise AssertionError(f'{self.node} did not log {pattern!r} within {timeout} s:'
+                                     f'\n{self.log()}')
+            time.sleep(0.05)
+
+    def wait(self, timeout):
+        """Wait for the exit; return the exit status (AssertionError on timeout)."""
+        try:
+            return self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f'{self.node} still running after {timeout} s:\n'
+                                 f'{self.log()}') from None
+
+    def send(self, sig):
+        """Send signal ``sig``."""
+        self.popen.send_signal(sig)
+
+    def stop(self, timeout=10.0):
+        """SIGINT, then SIGKILL if needed; return the exit status."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait()
+        if not self._log.closed:
+            self._log.close()
+        return self.popen.returncode
+
+
+class Launcher:
+    """Start node processes on one domain; stops whatever is left at teardown."""
+
+    def __init__(self, domain, env, work_dir):
+        self.domain = domain
+        self.env = env
+        self.work_dir = Path(work_dir)
+        self.processes = []
+
+    def start(self, node, extra_args=(), **params):
+        """Start ``node`` with ``params`` (written to a parameter file)."""
+        process = NodeProcess(node, params, self.env, self.work_dir, extra_args)
+        self.processes.append(process)
+        return process
+
+    def stop_all(self):
+        for process in self.processes:
+            process.stop()
+
+
+@pytest.fixture
+def launcher(tmp_path):
+    """Start nodes on a domain of this test's own."""
+    with ros_domain() as (domain, env):
+        launch = Launcher(domain, env, tmp_path)
+        try:
+            yield launch
+        finally:
+            launch.stop_all()
+
+
+@pytest.fixture(scope='module')
+def module_launcher(tmp_path_factory):
+    """Start nodes on a domain of this module's own."""
+    with ros_domain() as (domain, env):
+        launch = Launcher(domain, env, tmp_path_factory.mktemp('nodes'))
+        try:
+            yield launch
+        finally:
+            launch.stop_all()
+
+
+@pytest.fixture
+def ros_context(launcher, monkeypatch):
+    """Return an rclpy Context of this test process on the launcher's domain."""
+    import rclpy
+    from rclpy.context import Context
+    for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'RMW_IMPLEMENTATION', 'AMENT_PREFIX_PATH'):
+        monkeypatch.setenv(key, launcher.env[key])
+    monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(launcher.domain))
+    context = Context()
+    rclpy.init(context=context, domain_id=launcher.domain)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def spin_until(node, condition, timeout):
+    """Spin ``node`` until ``condition()`` is true; return whether it became true."""
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            executor.spin_once(timeout_sec=0.05)
+        return condition()
+    finally:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=0.0)

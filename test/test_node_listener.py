@@ -1,0 +1,59 @@
+"""The estimate_listener example takes an estimate by name and logs the lift-curve slope."""
+import math
+import re
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+
+from conftest import spin_until
+from reentry_id_ros import messages as m
+from reentry_id_ros.core.parameters import LOWER_BOUNDS, UPPER_BOUNDS
+
+pytestmark = pytest.mark.ros
+
+LINE = re.compile(r'window ending at (\S+) s: lift-curve slope dC_L/dalpha = a12 \+ a21 = '
+                  r'(\S+) \+/- (\S+) 1/deg \(fitness (\S+)\), a42 = (\S+), fitness = (\S+)')
+
+
+def shuffled(msg, order):
+    """Return ``msg`` with its names (and values) in another order."""
+    out = JointState()
+    out.header = msg.header
+    out.name = [msg.name[i] for i in order]
+    out.position = [msg.position[i] for i in order]
+    out.effort = [msg.effort[i] for i in order]
+    return out
+
+
+def test_listener_logs_the_lift_curve_slope_looked_up_by_name(launcher, ros_context):
+    import rclpy
+    listener = launcher.start('estimate_listener', names=['a42', 'fitness'])
+    listener.wait_for_log('listening on')
+    node = rclpy.create_node('estimator', context=ros_context)
+    try:
+        publisher = node.create_publisher(JointState, m.ESTIMATED_PARAMETERS_TOPIC,
+                                          m.qos_profile(m.ESTIMATED_PARAMETERS_TOPIC))
+        assert spin_until(node, lambda: publisher.get_subscription_count() > 0, 30)
+        rng = np.random.default_rng(11)
+        # A non-finite estimate first: rejected (logged once), the node keeps going.
+        bad = m.parameters_msg(0.0, np.zeros(16), fitness=1.0)
+        bad.position[1] = math.nan
+        publisher.publish(bad)
+        publisher.publish(bad)
+        params = rng.uniform(LOWER_BOUNDS, UPPER_BOUNDS)
+        std = rng.uniform(1e-4, 1e-3, 16)
+        msg = m.parameters_msg(4.47, params, fitness=2.5, std=std)
+        publisher.publish(shuffled(msg, rng.permutation(len(m.ESTIMATE_NAMES))))
+        match = listener.wait_for_log(LINE.pattern, timeout=30)
+    finally:
+        node.destroy_node()
+    stamp, slope, sigma, fitness, a42, fitness_again = map(float, match.groups())
+    assert stamp == 4.47
+    assert slope == pytest.approx(params[1] + params[3], rel=1e-5)
+    assert sigma == pytest.approx(math.hypot(std[1], std[3]), rel=0.05)
+    assert fitness == fitness_again == 2.5
+    assert a42 == pytest.approx(params[9], rel=1e-5)
+    log = listener.log()
+    assert log.count('rejected an estimate: non_finite') == 1
+    assert log.count('lift-curve slope') == 1

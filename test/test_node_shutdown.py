@@ -1,0 +1,69 @@
+"""SIGINT / SIGTERM stop every node within 2 s, mid-optimisation too; bags stay readable."""
+import signal
+import time
+
+import pytest
+
+from reentry_id_ros import messages as m
+from reentry_id_ros.io.bag import BagReader, read_flight
+
+pytestmark = pytest.mark.ros
+
+SHUTDOWN_LIMIT_S = 2.0
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_stops_every_node_within_2_s_mid_optimisation(launcher, sig):
+    recorder = launcher.start('recorder', output_dir=str(launcher.work_dir), bag_name='run',
+                              flush_period=0.2)
+    # 10^6 iterations: the optimisation of the first window cannot end before the signal.
+    # The warm-up compiles (or loads) the kernels before 'identifying window 0' is logged, so
+    # the signal comes in the optimiser's iterations.
+    identifier = launcher.start('identifier', population=10, iterations=1_000_000,
+                                warm_up=True)
+    simulator = launcher.start('simulator', wind='none', duration=60.0, rate=1.0,
+                               wait_for_subscribers=2, wait_for_wind_subscribers=1)
+    identifier.wait_for_log(r'identifying window 0 ', timeout=60)
+    time.sleep(0.5)
+    nodes = (simulator, recorder, identifier)
+    sent = time.monotonic()
+    for node in nodes:
+        node.send(sig)
+    for node in nodes:
+        status = node.wait(SHUTDOWN_LIMIT_S + 3)
+        took = time.monotonic() - sent
+        assert status == 0, node.log()
+        assert took < SHUTDOWN_LIMIT_S, f'{node.node} took {took:.2f} s to stop'
+    assert 'stopped at shutdown' in identifier.log()
+    assert f'stopped by {sig.name}' in simulator.log()
+    reader = BagReader(launcher.work_dir / 'run.mcap', raw=True)
+    n = sum(1 for _ in reader)
+    assert reader.complete and reader.truncation is None and n > 0
+    flight, report = read_flight(launcher.work_dir / 'run.mcap')
+    assert not report.truncated
+    # At least the first window (50 samples) was flown before the signal.
+    assert flight.n_samples >= 50
+    assert reader.message_counts[m.STATES_TOPIC] == flight.n_samples
+
+
+def test_recorder_killed_leaves_a_bag_readable_to_its_last_flush(launcher):
+    recorder = launcher.start('recorder', output_dir=str(launcher.work_dir), bag_name='killed',
+                              flush_period=0.2)
+    simulator = launcher.start('simulator', wind='none', duration=60.0, rate=4.0,
+                               wait_for_subscribers=1, wait_for_wind_subscribers=1)
+    simulator.wait_for_log(r'flying from', timeout=60)
+    time.sleep(2.5)
+    recorder.send(signal.SIGKILL)
+    assert recorder.wait(5) == -signal.SIGKILL
+    reader = BagReader(launcher.work_dir / 'killed.mcap', raw=True)
+    stamps = [log_ns for topic, _, log_ns, _ in reader if topic == m.STATES_TOPIC]
+    assert not reader.complete and reader.truncation is not None
+    # Flushed every 0.2 s while 4x real time: well over one window's samples, none missing.
+    assert len(stamps) >= 50
+    assert stamps == [k * 30_000_000 for k in range(len(stamps))]
+    # The dead recorder stays matched until its lease expires; the simulator, waiting for its
+    # acknowledgements, still stops within 2 s.
+    sent = time.monotonic()
+    simulator.send(signal.SIGINT)
+    assert simulator.wait(SHUTDOWN_LIMIT_S + 5) == 0
+    assert time.monotonic() - sent < SHUTDOWN_LIMIT_S
