@@ -49,6 +49,8 @@ from reentry_id_ros.core.telemetry import STATE_NAMES
 #: Methods of the paper and the practitioner baselines, in table order.
 BENCH_ALGORITHMS = ('lfpio', 'pio', 'de', 'scipy_de', 'lm')
 BENCH_WINDS = ('normal', 'strong')
+#: Levels --winds accepts: the paper's two, and 'none' (the clean, noise-free reference case).
+WIND_CHOICES = ('none', 'normal', 'strong')
 BUDGET_MODES = ('iterations', 'evaluations', 'both')
 #: Table 4 of the paper: best fitness of 50 runs.
 PAPER_TABLE4 = {'normal': {'lfpio': 4.3893e-4, 'pio': 0.0102, 'de': 0.0056},
@@ -102,9 +104,9 @@ class BenchSettings:
             raise ValueError(f'unknown algorithm(s) {unknown}; choose from {BENCH_ALGORITHMS}')
         if 'lfpio' not in self.algorithms:
             raise ValueError('the bench compares against lfpio: include it in --algorithms')
-        unknown = sorted(set(self.winds) - set(BENCH_WINDS))
+        unknown = sorted(set(self.winds) - set(WIND_CHOICES))
         if unknown:
-            raise ValueError(f'unknown wind level(s) {unknown}; choose from {BENCH_WINDS}')
+            raise ValueError(f'unknown wind level(s) {unknown}; choose from {WIND_CHOICES}')
         if self.budget not in BUDGET_MODES:
             raise ValueError(f'budget must be one of {BUDGET_MODES}, not {self.budget!r}')
         if self.runs < 1 or self.population < 5 or self.iterations < 1:
@@ -985,7 +987,7 @@ def write_report(results, out, echo=True):
     cr_rows = cramer_rao_rows(results)
     statements = summary_statements(results, rows, cr_rows)
     figures = []
-    figure_number = {'normal': 6, 'strong': 7}
+    figure_number = {'none': '6a', 'normal': 6, 'strong': 7}
     for wind in results['settings']['winds']:
         if not any(r['wind'] == wind and r['ok'] for r in results['records']):
             continue
@@ -1096,8 +1098,9 @@ def add_arguments(parser):
                         default=BENCH_ALGORITHMS,
                         help='comma-separated subset of ' + ','.join(BENCH_ALGORITHMS)
                              + ' (lfpio is always needed); default all')
-    parser.add_argument('--winds', type=_csv_choice(BENCH_WINDS), default=BENCH_WINDS,
-                        help='comma-separated subset of normal,strong; default both')
+    parser.add_argument('--winds', type=_csv_choice(WIND_CHOICES), default=BENCH_WINDS,
+                        help='comma-separated subset of none,normal,strong; default '
+                             'normal,strong (the paper\'s)')
     parser.add_argument('--budget', choices=BUDGET_MODES, default='iterations',
                         help='iterations: every swarm method gets N_p and N_cm (the paper); '
                              'evaluations: PIO and DE get LFPIO\'s evaluation count; both: '
