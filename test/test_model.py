@@ -1,16 +1,26 @@
 """Model tests: parameters, coefficients, trim, control directions, kernel vs reference."""
+import math
+import threading
+
+import numba
 import numpy as np
 import pytest
+from numba import njit
 
 from reentry_id_ros.core.aerodynamics import coefficient_matrix, full_coefficients, \
     PARAMETER_SLOTS
 from reentry_id_ros.core.identification import preset_model
-from reentry_id_ros.core.integration import batch_simulate, reference_window, rk4_step
+from reentry_id_ros.core.dynamics import sin_cos
+from reentry_id_ros.core.fitness import WindowFitness
+from reentry_id_ros.core.integration import _fitness_chunks, _NEXT, _run_chunks, \
+    _trajectory_chunks, _wait_for_chunks, batch_simulate, KERNEL_FASTMATH, reference_window, \
+    rk4_step
 from reentry_id_ros.core.parameters import LOWER_BOUNDS, N_PARAMETERS, PARAMETER_NAMES, \
     UPPER_BOUNDS
 from reentry_id_ros.core.simulation import SimulationConfig, simulate_flight
 from reentry_id_ros.core.trim import trim
 from reentry_id_ros.core.excitation import ExcitationSchedule
+from reentry_id_ros.core.vehicle import density, exponential, speed_of_sound
 
 DEG = np.pi / 180
 
@@ -136,3 +146,159 @@ def test_recorded_inputs_are_the_applied_deflections():
         x_next = rk4_step('reduced', matrix, flight.states[k], flight.inputs[k], np.zeros(4),
                           0.03)
         np.testing.assert_allclose(x_next, flight.states[k + 1], rtol=1e-12)
+
+
+# --- the fast kernel: polynomial elementary functions, determinism, agreement -----------------
+
+@njit(fastmath=set(KERNEL_FASTMATH))
+def _sin_cos_as_in_kernel(angles, out):
+    for i in range(angles.size):
+        out[0, i], out[1, i] = sin_cos(angles[i])
+
+
+@njit(fastmath=set(KERNEL_FASTMATH))
+def _exponential_as_in_kernel(x, out):
+    for i in range(x.size):
+        out[i] = exponential(x[i])
+
+
+def _max_relative_error(values, exact):
+    exact = np.asarray(exact)
+    nonzero = exact != 0.0
+    return np.max(np.abs(values[nonzero] - exact[nonzero]) / np.abs(exact[nonzero]))
+
+
+def test_polynomial_sin_cos_agree_with_libm_over_the_envelope():
+    rng = np.random.default_rng(11)
+    quarter_turns = np.arange(-8, 9) * (np.pi / 4)
+    angles = np.concatenate([
+        rng.uniform(-np.pi, np.pi, 200_000),
+        rng.uniform(-100.0, 100.0, 20_000),
+        quarter_turns, np.nextafter(quarter_turns, np.inf), np.nextafter(quarter_turns, -np.inf),
+        np.pi / 2 + rng.uniform(-1e-8, 1e-8, 1000), [0.0, 1e-300, -1e-12, 0.7, -1.2, 3.0]])
+    exact_sin = np.array([math.sin(a) for a in angles])
+    exact_cos = np.array([math.cos(a) for a in angles])
+    plain = np.array([sin_cos(a) for a in angles[:20_000]]).T     # as the reference path
+    kernel = np.empty((2, angles.size))
+    _sin_cos_as_in_kernel(angles, kernel)                         # as inlined in the kernel
+    assert _max_relative_error(plain[0], exact_sin[:20_000]) < 1e-14
+    assert _max_relative_error(plain[1], exact_cos[:20_000]) < 1e-14
+    assert _max_relative_error(kernel[0], exact_sin) < 1e-14
+    assert _max_relative_error(kernel[1], exact_cos) < 1e-14
+    assert np.all(np.isnan(sin_cos(math.nan))) and np.all(np.isnan(sin_cos(math.inf)))
+
+
+def test_polynomial_exponential_agrees_with_libm():
+    rng = np.random.default_rng(12)
+    # the density's argument -h / 24000 for h in [0, 500 kft], then the whole normal range
+    x = np.concatenate([rng.uniform(-500_000 / 24000, 0.0, 100_000),
+                        rng.uniform(-708.0, 709.0, 50_000), [0.0, 1e-300, -0.5 * math.log(2)]])
+    exact = np.exp(x)
+    values = np.empty_like(x)
+    _exponential_as_in_kernel(x, values)
+    assert _max_relative_error(values, exact) < 1e-14
+    plain = np.array([exponential(v) for v in x[:10_000]])
+    assert _max_relative_error(plain, exact[:10_000]) < 1e-14
+    assert exponential(-800.0) == 0.0 and exponential(800.0) == math.inf
+    assert exponential(-math.inf) == 0.0 and math.isnan(exponential(math.nan))
+    assert density(110000.0) == pytest.approx(2.4325e-5, rel=1e-4)   # Wang-Stengel value
+
+
+def test_speed_of_sound_is_the_us76_layer_of_the_altitude():
+    bases = [0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0]
+    temperatures = [288.15, 216.65, 216.65, 228.65, 270.65, 270.65, 214.65]
+    lapses = [-0.0065, 0.0, 0.001, 0.0028, 0.0, -0.0028, -0.002]
+    altitudes = np.concatenate([np.linspace(-5000.0, 300000.0, 3001),
+                                np.array(bases) / 0.3048 * (6356766.0 + 1.0) / 6356766.0])
+    for h in altitudes:
+        z = h * 0.3048
+        h_geo = 6356766.0 * z / (6356766.0 + z)
+        layer = max([0] + [j for j, base in enumerate(bases) if h_geo >= base])
+        temperature = temperatures[layer] + lapses[layer] * (h_geo - bases[layer])
+        assert speed_of_sound(h) == math.sqrt(1.4 * 287.05287 * temperature) / 0.3048
+    assert speed_of_sound(110000.0) == pytest.approx(1002.7, abs=0.1)   # facts note
+
+
+def _kernel_window():
+    reference, fixed = preset_model()
+    flight = simulate_flight(SimulationConfig(wind='normal', duration=1.5, seed=5))
+    window = WindowFitness(flight.states, flight.inputs, 0.03, fixed)
+    rng = np.random.default_rng(13)
+    candidates = np.vstack([reference * (1 + rng.normal(0, 0.05, (21, N_PARAMETERS))),
+                            rng.uniform(LOWER_BOUNDS, UPPER_BOUNDS, (6, N_PARAMETERS))])
+    return window, candidates
+
+
+def test_batch_fitness_matches_the_reference_fitness_and_the_simulated_trajectories():
+    window, candidates = _kernel_window()
+    fitness = window(candidates)
+    weights = window.time_weights[:, None] * window.output_weights[None, :]
+    for c, candidate in enumerate(candidates):
+        plain = reference_window(candidate, window.fixed_matrix, window.states[0], window.inputs,
+                                 window.dt)
+        expected = np.sum(weights * (plain - window.states) ** 2)
+        assert fitness[c] == pytest.approx(expected, rel=1e-9)
+    trajectories = window.simulate(candidates)
+    from_trajectories = np.sum(weights * (trajectories - window.states) ** 2, axis=(1, 2))
+    np.testing.assert_allclose(fitness, from_trajectories, rtol=1e-12)
+    # the random candidates leave the envelope and are frozen, the near ones mostly not
+    frozen = np.all(trajectories[:, -1] == trajectories[:, -2], axis=1)
+    assert frozen[21:].sum() >= 3 and frozen[:21].sum() <= 10
+
+
+def test_batch_fitness_is_bit_identical_for_any_thread_batch_or_lane():
+    window, candidates = _kernel_window()
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single = window(candidates)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        shared = window(candidates)
+    finally:
+        numba.set_num_threads(threads)
+    np.testing.assert_array_equal(shared, single)
+    # every candidate alone (lane 0, padded chunk) and in reversed order (other lanes/chunks)
+    alone = np.concatenate([window(candidate[None, :]) for candidate in candidates])
+    reversed_order = window(candidates[::-1])[::-1]
+    np.testing.assert_array_equal(alone, single)
+    np.testing.assert_array_equal(reversed_order, single)
+    # all chunks computed by a thread other than the caller's
+    other = np.empty(len(candidates))
+    worker = threading.Thread(target=_fitness_chunks, args=(
+        np.zeros(3, dtype=np.int64), candidates, window.fixed_matrix, window.states[0],
+        window.inputs, window.states, window.output_weights, window.time_weights, window.dt,
+        other))
+    worker.start()
+    worker.join()
+    np.testing.assert_array_equal(other, single)
+
+
+def test_kernel_entry_points_release_the_gil():
+    for kernel in (_fitness_chunks, _trajectory_chunks, _wait_for_chunks):
+        assert kernel.targetoptions.get('nogil') is True
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason='needs 2 numba threads')
+def test_a_failing_helper_thread_neither_hangs_nor_spoils_the_batch():
+    window, candidates = _kernel_window()
+    expected = window(candidates)
+    took_a_chunk = threading.Event()
+
+    def helper_dies_holding_a_chunk(counters, *args):
+        if threading.current_thread() is not threading.main_thread():
+            counters[_NEXT] += 1
+            took_a_chunk.set()
+            raise MemoryError('helper lost')
+        assert took_a_chunk.wait(10.0)
+        _fitness_chunks(counters, *args)
+
+    fitness = np.empty(len(candidates))
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(2)
+        _run_chunks(helper_dies_holding_a_chunk, len(candidates), (
+            candidates, window.fixed_matrix, window.states[0], window.inputs, window.states,
+            window.output_weights, window.time_weights, window.dt, fitness))
+    finally:
+        numba.set_num_threads(threads)
+    np.testing.assert_array_equal(fitness, expected)

@@ -25,6 +25,7 @@ flat-earth rows are used (see docs/model.md).
 """
 import math
 
+import numpy as np
 from numba import njit
 
 from .vehicle import CHORD, G0, I_XX, I_YY, I_ZZ, MASS, S_REF, SPAN, X_CG, density, \
@@ -35,21 +36,133 @@ _DEG = math.pi / 180.0
 #: Wind input vector: wind rate in NED (eq. (6)), ft/s^2, then the down component of the wind.
 N_WIND_INPUTS = 4
 
+# sin and cos (:func:`sin_cos`): k = round(x / (pi / 2)) and r = x - k pi / 2 with pi / 2 in three
+# parts (the first two of 33 significant bits, so k * part is exact for |k| < 2^20, |x| < 1.6e6
+# rad); Taylor series of sin to r^17 and of cos to r^16 on |r| <= pi / 4 (truncation < 1e-18);
+# k mod 4 picks function and sign.
+_TWO_OVER_PI = 0.6366197723675814
+_PI_OVER_2_A = 1.5707963267341256
+_PI_OVER_2_B = 6.077100506303966e-11
+_PI_OVER_2_C = 2.0222662487959506e-21
+_SIN_TAYLOR = tuple((-1.0) ** n / math.factorial(2 * n + 1) for n in range(9))
+_COS_TAYLOR = tuple((-1.0) ** n / math.factorial(2 * n) for n in range(9))
+
+
+@njit(cache=True, inline='always')
+def sin_cos(angle):
+    """Return (sin(angle), cos(angle)) (rad) to ~1 ulp of ``math.sin``/``math.cos``.
+
+    Branch-free polynomials (no libm call), inlined, so the batched kernel evaluates them for
+    several candidates in one SIMD instruction stream.  Accurate for |angle| < 1.6e6 rad; NaN
+    for non-finite angles.  Compiled with its caller's fast-math flags, which must not include
+    ``reassoc`` (it would undo the Cody-Waite reduction).
+    """
+    k = np.floor(angle * _TWO_OVER_PI + 0.5)
+    r = ((angle - k * _PI_OVER_2_A) - k * _PI_OVER_2_B) - k * _PI_OVER_2_C
+    z = r * r
+    s = _SIN_TAYLOR
+    p = s[8]
+    p = p * z + s[7]
+    p = p * z + s[6]
+    p = p * z + s[5]
+    p = p * z + s[4]
+    p = p * z + s[3]
+    p = p * z + s[2]
+    p = p * z + s[1]
+    sine = r + r * z * p
+    c = _COS_TAYLOR
+    cosine = c[8]
+    cosine = cosine * z + c[7]
+    cosine = cosine * z + c[6]
+    cosine = cosine * z + c[5]
+    cosine = cosine * z + c[4]
+    cosine = cosine * z + c[3]
+    cosine = cosine * z + c[2]
+    cosine = cosine * z + c[1]
+    cosine = cosine * z + c[0]
+    quadrant = k - 4.0 * np.floor(0.25 * k)
+    odd = (quadrant == 1.0) | (quadrant == 3.0)
+    sin_value = cosine if odd else sine
+    cos_value = sine if odd else cosine
+    sin_value = -sin_value if quadrant >= 2.0 else sin_value
+    cos_value = -cos_value if (quadrant == 1.0) | (quadrant == 2.0) else cos_value
+    return sin_value, cos_value
+
+
+@njit(cache=True, inline='always')
+def feature_terms(airspeed, alpha, p, q, r, altitude):
+    """Return the state-dependent features (alpha deg, Ma, p b/2V, q c/2V, r b/2V) of eq. (4).
+
+    Scalar form of :func:`aerodynamic_features` (inlined, so it takes its caller's fast-math
+    flags and vectorises in the batched kernel).
+    """
+    return (alpha / _DEG, airspeed / speed_of_sound(altitude), p * SPAN / (2.0 * airspeed),
+            q * CHORD / (2.0 * airspeed), r * SPAN / (2.0 * airspeed))
+
 
 @njit(cache=True)
 def aerodynamic_features(x, u, out):
     """Features f of :data:`aerodynamics.FEATURE_NAMES` from state x and inputs u (deg)."""
-    airspeed = x[0]
+    alpha_deg, mach, p_hat, q_hat, r_hat = feature_terms(x[0], x[3], x[6], x[7], x[8], x[9])
     out[0] = 1.0
-    out[1] = x[3] / _DEG
-    out[2] = airspeed / speed_of_sound(x[9])
+    out[1] = alpha_deg
+    out[2] = mach
     out[3] = u[0]
     out[4] = u[1]
     out[5] = u[2]
     out[6] = x[4]
-    out[7] = x[6] * SPAN / (2.0 * airspeed)
-    out[8] = x[7] * CHORD / (2.0 * airspeed)
-    out[9] = x[8] * SPAN / (2.0 * airspeed)
+    out[7] = p_hat
+    out[8] = q_hat
+    out[9] = r_hat
+
+
+@njit(cache=True, inline='always')
+def derivative_terms(airspeed, chi, gamma, alpha, beta, mu, p, q, r, altitude,
+                     c_lift, c_drag, c_side, c_roll, c_pitch, c_yaw,
+                     wind_rate_north, wind_rate_east, wind_rate_down, wind_down):
+    """Return the time derivative of the state as a 10-tuple: eqs. (1), (2), (8).
+
+    Scalar form of :func:`state_derivative` (inlined, so it takes its caller's fast-math
+    flags and vectorises in the batched kernel): the state, then the six coefficients, then the
+    wind input vector.
+    """
+    q_bar = 0.5 * density(altitude) * airspeed * airspeed
+    lift = c_lift * q_bar * S_REF
+    drag = c_drag * q_bar * S_REF
+    side = c_side * q_bar * S_REF
+    sa, ca = sin_cos(alpha)
+    sb, cb = sin_cos(beta)
+    sg, cg = sin_cos(gamma)
+    sm, cm = sin_cos(mu)
+    z_force = -drag * sa - lift * ca
+    roll_moment = c_roll * q_bar * S_REF * SPAN
+    pitch_moment = c_pitch * q_bar * S_REF * CHORD - X_CG * z_force
+    yaw_moment = c_yaw * q_bar * S_REF * SPAN + X_CG * side
+
+    a_x = -drag / MASS
+    a_y = side / MASS
+    a_z = -lift / MASS
+    wn, we, wd = wind_rate_north, wind_rate_east, wind_rate_down
+    if wn != 0.0 or we != 0.0 or wd != 0.0:
+        sc, cc = sin_cos(chi)
+        a_x -= wn * cg * cc + we * cg * sc - wd * sg
+        a_y -= (wn * (sm * sg * cc - cm * sc) + we * (sm * sg * sc + cm * cc) + wd * sm * cg)
+        a_z -= (wn * (cm * sg * cc + sm * sc) + we * (cm * sg * sc - sm * cc) + wd * cm * cg)
+
+    omega_y = (-a_z - G0 * cg * cm) / airspeed
+    omega_z = (a_y + G0 * cg * sm) / airspeed
+    chi_dot = (a_y * cm - a_z * sm) / (airspeed * cg)
+    body_roll = p * ca + r * sa
+    return (a_x - G0 * sg,
+            chi_dot,
+            (-a_z * cm - a_y * sm - G0 * cg) / airspeed,
+            q - sb / cb * body_roll - omega_y / cb,
+            p * sa - r * ca + omega_z,
+            body_roll / cb + sb / cb * omega_y + sg * chi_dot,
+            ((I_YY - I_ZZ) * q * r + roll_moment) / I_XX,
+            ((I_ZZ - I_XX) * p * r + pitch_moment) / I_YY,
+            ((I_XX - I_YY) * p * q + yaw_moment) / I_ZZ,
+            airspeed * sg - wind_down)
 
 
 @njit(cache=True)
@@ -60,43 +173,9 @@ def state_derivative(x, coefficients, wind, out):
     m = C_m q_bar S_ref c - x_cg Z; n = C_n q_bar S_ref b + x_cg Y, Z = -D sin(alpha) -
     L cos(alpha).  ``wind`` is (dV_W/dt north, east, down in ft/s^2, w_W down in ft/s).
     """
-    airspeed, gamma, alpha, beta, mu = x[0], x[2], x[3], x[4], x[5]
-    p, q, r, altitude = x[6], x[7], x[8], x[9]
-    chi = x[1]
-    q_bar = 0.5 * density(altitude) * airspeed * airspeed
-    lift = coefficients[0] * q_bar * S_REF
-    drag = coefficients[1] * q_bar * S_REF
-    side = coefficients[2] * q_bar * S_REF
-    sa, ca = math.sin(alpha), math.cos(alpha)
-    sb, cb = math.sin(beta), math.cos(beta)
-    sg, cg = math.sin(gamma), math.cos(gamma)
-    sm, cm = math.sin(mu), math.cos(mu)
-    z_force = -drag * sa - lift * ca
-    roll_moment = coefficients[3] * q_bar * S_REF * SPAN
-    pitch_moment = coefficients[4] * q_bar * S_REF * CHORD - X_CG * z_force
-    yaw_moment = coefficients[5] * q_bar * S_REF * SPAN + X_CG * side
-
-    a_x = -drag / MASS
-    a_y = side / MASS
-    a_z = -lift / MASS
-    wn, we, wd = wind[0], wind[1], wind[2]
-    if wn != 0.0 or we != 0.0 or wd != 0.0:
-        sc, cc = math.sin(chi), math.cos(chi)
-        a_x -= wn * cg * cc + we * cg * sc - wd * sg
-        a_y -= (wn * (sm * sg * cc - cm * sc) + we * (sm * sg * sc + cm * cc) + wd * sm * cg)
-        a_z -= (wn * (cm * sg * cc + sm * sc) + we * (cm * sg * sc - sm * cc) + wd * cm * cg)
-
-    omega_y = (-a_z - G0 * cg * cm) / airspeed
-    omega_z = (a_y + G0 * cg * sm) / airspeed
-    chi_dot = (a_y * cm - a_z * sm) / (airspeed * cg)
-    body_roll = p * ca + r * sa
-    out[0] = a_x - G0 * sg
-    out[1] = chi_dot
-    out[2] = (-a_z * cm - a_y * sm - G0 * cg) / airspeed
-    out[3] = q - sb / cb * body_roll - omega_y / cb
-    out[4] = p * sa - r * ca + omega_z
-    out[5] = body_roll / cb + sb / cb * omega_y + sg * chi_dot
-    out[6] = ((I_YY - I_ZZ) * q * r + roll_moment) / I_XX
-    out[7] = ((I_ZZ - I_XX) * p * r + pitch_moment) / I_YY
-    out[8] = ((I_XX - I_YY) * p * q + yaw_moment) / I_ZZ
-    out[9] = airspeed * sg - wind[3]
+    terms = derivative_terms(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9],
+                             coefficients[0], coefficients[1], coefficients[2],
+                             coefficients[3], coefficients[4], coefficients[5],
+                             wind[0], wind[1], wind[2], wind[3])
+    for i in range(10):
+        out[i] = terms[i]

@@ -6,29 +6,66 @@ Inputs and wind are held constant over each step (zero-order hold of the 0.03 s 
 * :func:`reference_window` -- plain, one-candidate-at-a-time Python RK4 loop over a window,
   kept to check the kernel.
 * :func:`batch_simulate`, :func:`batch_fitness` -- the identifier's hot path: N parameter vectors
-  over one window at once, compiled with numba, parallel over candidates (``prange``; the GIL is
-  released so ROS callbacks keep running).
+  over one window at once, compiled with numba, vectorised and parallel over candidates (the GIL
+  is released so ROS callbacks keep running).
 
 A candidate whose trajectory leaves the flight envelope (:func:`_diverged`) is frozen at its last
 valid state for the rest of the window, so its fitness is large but finite.
+
+The batched kernel integrates :data:`LANES` candidates side by side: a chunk's states,
+coefficient matrices K and flags are a structure of arrays (one row per quantity, one column per
+candidate), and every RK4 step is one loop over the lanes whose body -- the same scalar physics
+as :func:`rk4_step` (:func:`~.dynamics.feature_terms`, :func:`~.dynamics.derivative_terms`) --
+compiles to SIMD instructions, one candidate per lane.  A batch is cut into chunks of
+:data:`LANES` candidates (the last one padded with copies), which the calling thread and
+``numba.get_num_threads() - 1`` helper threads take from a shared atomic counter
+(:func:`_run_chunks`).  Every candidate runs through the same instructions whatever its chunk,
+lane or thread, so the results do not depend on the thread count or on the batch a candidate
+comes in.
+See docs/performance.md.
 """
-import math
+import os
+import queue
+import threading
+import time
 
+import numba
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
-from .aerodynamics import coefficient_matrix, fill_coefficient_matrix, full_coefficients, \
+from .aerodynamics import _SLOT_COLS, _SLOT_ROWS, coefficient_matrix, full_coefficients, \
     linear_coefficients, N_COEFFICIENTS, N_FEATURES
-from .dynamics import aerodynamic_features, N_WIND_INPUTS, state_derivative
+from .dynamics import aerodynamic_features, derivative_terms, feature_terms, N_WIND_INPUTS, \
+    state_derivative
+from .parameters import N_PARAMETERS
 from .telemetry import N_STATES
 
 MODEL_REDUCED = 0
 MODEL_FULL = 1
 MODELS = {'reduced': MODEL_REDUCED, 'full': MODEL_FULL}
 
-# Every flag of fastmath except nnan/ninf, so non-finite checks keep working.
-_FAST = {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}
+#: Fast-math flags of the batched kernel: FMA contraction, reciprocal division and no signed
+#: zeros.  Not nnan/ninf, so non-finite checks keep working; not reassoc, which would undo the
+#: Cody-Waite reductions of :func:`~.dynamics.sin_cos` and :func:`~.vehicle.exponential`; not
+#: afn (no approximate square roots).
+KERNEL_FASTMATH = frozenset({'nsz', 'arcp', 'contract'})
+_FAST = set(KERNEL_FASTMATH)
 _NO_WIND = np.zeros(N_WIND_INPUTS)
+_LARGEST = 1.7976931348623157e308  # |x| <= _LARGEST is false exactly for inf and NaN
+
+#: Candidates integrated side by side (one per SIMD lane) by the batched kernel.
+LANES = 8
+# Rows of a chunk's lane table; quantity ``row`` of lane l is at ``row * LANES + l``.
+_ROW_STATE = 0                                          # x, N_STATES rows
+_ROW_MATRIX = _ROW_STATE + N_STATES                     # K row-major, 6 x 10 rows
+_ROW_SLOPE = _ROW_MATRIX + N_COEFFICIENTS * N_FEATURES  # the last RK4 stage's x', 10 rows
+_ROW_SUM = _ROW_SLOPE + N_STATES                        # k1 + 2 k2 + 2 k3 + k4 so far, 10 rows
+_ROW_ACTIVE = _ROW_SUM + N_STATES                       # 1.0 while integrated, 0.0 frozen
+_ROW_FITNESS = _ROW_ACTIVE + 1                          # running sum of eq. (15)
+_TABLE_SIZE = (_ROW_FITNESS + 1) * LANES
 
 
 @njit(cache=True)
@@ -58,17 +95,22 @@ def _rk4(model, matrix, x, u, wind, dt, out, work, features, coefficients):
         out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-_rk4_fast = njit(cache=True, fastmath=_FAST)(_rk4.py_func)
+@njit(cache=True, inline='always')
+def _outside_envelope(x0, x1, x2, x3, x4, x5, x6, x7, x8, x9):
+    """Return True when a state is non-finite or outside the envelope (branch-free form)."""
+    finite = ((abs(x0) <= _LARGEST) & (abs(x1) <= _LARGEST) & (abs(x2) <= _LARGEST)
+              & (abs(x3) <= _LARGEST) & (abs(x4) <= _LARGEST) & (abs(x5) <= _LARGEST)
+              & (abs(x6) <= _LARGEST) & (abs(x7) <= _LARGEST) & (abs(x8) <= _LARGEST)
+              & (abs(x9) <= _LARGEST))
+    inside = ((x0 >= 1000.0) & (abs(x3) <= 0.7) & (abs(x4) <= 0.7) & (abs(x2) <= 1.2)
+              & (abs(x5) <= 3.0) & (x9 >= 0.0))
+    return not (finite & inside)
 
 
 @njit(cache=True)
 def _diverged(x):
-    """True when x is non-finite or outside the envelope the aerodynamic fit covers."""
-    for i in range(N_STATES):
-        if not math.isfinite(x[i]):
-            return True
-    return x[0] < 1000.0 or abs(x[3]) > 0.7 or abs(x[4]) > 0.7 or abs(x[2]) > 1.2 \
-        or abs(x[5]) > 3.0 or x[9] < 0.0
+    """Return True when x is non-finite or outside the envelope the aerodynamic fit covers."""
+    return _outside_envelope(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9])
 
 
 def rk4_step(model, matrix, x, u, wind, dt):
@@ -102,48 +144,403 @@ def reference_window(parameters, fixed_matrix, initial_state, inputs, dt):
     return trajectory
 
 
+# --- batched kernel: LANES candidates per chunk, structure of arrays -------------------------
+
+@njit(cache=True, inline='always')
+def _lane_row(table, row, lane):
+    """Return the 10 quantities of ``lane`` from ``row`` on of a lane table, as a tuple."""
+    base = row * LANES + lane
+    return (table[base], table[base + LANES], table[base + 2 * LANES],
+            table[base + 3 * LANES], table[base + 4 * LANES], table[base + 5 * LANES],
+            table[base + 6 * LANES], table[base + 7 * LANES], table[base + 8 * LANES],
+            table[base + 9 * LANES])
+
+
+@njit(cache=True, inline='always')
+def _set_lane_row(table, row, lane, values):
+    """Store a 10-tuple as the quantities of ``lane`` from ``row`` on of a lane table."""
+    base = row * LANES + lane
+    table[base] = values[0]
+    table[base + LANES] = values[1]
+    table[base + 2 * LANES] = values[2]
+    table[base + 3 * LANES] = values[3]
+    table[base + 4 * LANES] = values[4]
+    table[base + 5 * LANES] = values[5]
+    table[base + 6 * LANES] = values[6]
+    table[base + 7 * LANES] = values[7]
+    table[base + 8 * LANES] = values[8]
+    table[base + 9 * LANES] = values[9]
+
+
+@njit(cache=True, inline='always')
+def _array_row(array, k):
+    """Return row k of a (n, 10) array as a tuple (loaded once, outside the lane loops)."""
+    return (array[k, 0], array[k, 1], array[k, 2], array[k, 3], array[k, 4], array[k, 5],
+            array[k, 6], array[k, 7], array[k, 8], array[k, 9])
+
+
+@njit(cache=True, inline='always')
+def _lane_coefficient(table, i, lane, f1, f2, f3, f4, f5, f6, f7, f8, f9):
+    """Return coefficient i of eq. (4), sum_j K_ij f_j (f_0 = 1), summed as the reference."""
+    base = (_ROW_MATRIX + i * N_FEATURES) * LANES + lane
+    s = 0.0
+    s += table[base] * 1.0
+    s += table[base + LANES] * f1
+    s += table[base + 2 * LANES] * f2
+    s += table[base + 3 * LANES] * f3
+    s += table[base + 4 * LANES] * f4
+    s += table[base + 5 * LANES] * f5
+    s += table[base + 6 * LANES] * f6
+    s += table[base + 7 * LANES] * f7
+    s += table[base + 8 * LANES] * f8
+    s += table[base + 9 * LANES] * f9
+    return s
+
+
+@njit(cache=True, fastmath=_FAST, error_model='numpy')
+def _stage_lanes(table, h, weight, u0, u1, u2):
+    """Compute an RK4 stage for every lane: k = x'(x + h k_previous), then sum += weight k.
+
+    The stage point and the running sum are formed as in :func:`_rk4`.  One loop over the
+    lanes, vectorised by LLVM; frozen lanes are integrated too (their result is discarded), so
+    the body has no branches.
+    """
+    for lane in range(LANES):
+        x = _lane_row(table, _ROW_STATE, lane)
+        k = _lane_row(table, _ROW_SLOPE, lane)
+        y = (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3],
+             x[4] + h * k[4], x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7],
+             x[8] + h * k[8], x[9] + h * k[9])
+        alpha_deg, mach, p_hat, q_hat, r_hat = feature_terms(y[0], y[3], y[6], y[7], y[8],
+                                                             y[9])
+        beta = y[4]
+        c_lift = _lane_coefficient(table, 0, lane, alpha_deg, mach, u0, u1, u2, beta, p_hat,
+                                   q_hat, r_hat)
+        c_drag = _lane_coefficient(table, 1, lane, alpha_deg, mach, u0, u1, u2, beta, p_hat,
+                                   q_hat, r_hat)
+        c_side = _lane_coefficient(table, 2, lane, alpha_deg, mach, u0, u1, u2, beta, p_hat,
+                                   q_hat, r_hat)
+        c_roll = _lane_coefficient(table, 3, lane, alpha_deg, mach, u0, u1, u2, beta, p_hat,
+                                   q_hat, r_hat)
+        c_pitch = _lane_coefficient(table, 4, lane, alpha_deg, mach, u0, u1, u2, beta, p_hat,
+                                    q_hat, r_hat)
+        c_yaw = _lane_coefficient(table, 5, lane, alpha_deg, mach, u0, u1, u2, beta, p_hat,
+                                  q_hat, r_hat)
+        slope = derivative_terms(y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9],
+                                 c_lift, c_drag, c_side, c_roll, c_pitch, c_yaw,
+                                 0.0, 0.0, 0.0, 0.0)
+        _set_lane_row(table, _ROW_SLOPE, lane, slope)
+        total = _lane_row(table, _ROW_SUM, lane)
+        _set_lane_row(table, _ROW_SUM, lane, (
+            total[0] + weight * slope[0], total[1] + weight * slope[1],
+            total[2] + weight * slope[2], total[3] + weight * slope[3],
+            total[4] + weight * slope[4], total[5] + weight * slope[5],
+            total[6] + weight * slope[6], total[7] + weight * slope[7],
+            total[8] + weight * slope[8], total[9] + weight * slope[9]))
+
+
+@njit(cache=True, fastmath=_FAST, error_model='numpy')
+def _update_lanes(table, sixth):
+    """Set every lane to x + dt/6 (k1 + 2 k2 + 2 k3 + k4), freezing those leaving the envelope.
+
+    A lane already frozen, or whose new state is outside the envelope (:func:`_diverged`),
+    keeps its state and is (stays) frozen.
+    """
+    for lane in range(LANES):
+        x = _lane_row(table, _ROW_STATE, lane)
+        total = _lane_row(table, _ROW_SUM, lane)
+        y0 = x[0] + sixth * total[0]
+        y1 = x[1] + sixth * total[1]
+        y2 = x[2] + sixth * total[2]
+        y3 = x[3] + sixth * total[3]
+        y4 = x[4] + sixth * total[4]
+        y5 = x[5] + sixth * total[5]
+        y6 = x[6] + sixth * total[6]
+        y7 = x[7] + sixth * total[7]
+        y8 = x[8] + sixth * total[8]
+        y9 = x[9] + sixth * total[9]
+        keep = (table[_ROW_ACTIVE * LANES + lane] == 0.0) | _outside_envelope(
+            y0, y1, y2, y3, y4, y5, y6, y7, y8, y9)
+        base = _ROW_STATE * LANES + lane
+        table[base] = x[0] if keep else y0
+        table[base + LANES] = x[1] if keep else y1
+        table[base + 2 * LANES] = x[2] if keep else y2
+        table[base + 3 * LANES] = x[3] if keep else y3
+        table[base + 4 * LANES] = x[4] if keep else y4
+        table[base + 5 * LANES] = x[5] if keep else y5
+        table[base + 6 * LANES] = x[6] if keep else y6
+        table[base + 7 * LANES] = x[7] if keep else y7
+        table[base + 8 * LANES] = x[8] if keep else y8
+        table[base + 9 * LANES] = x[9] if keep else y9
+        table[_ROW_ACTIVE * LANES + lane] = 0.0 if keep else 1.0
+
+
+@njit(cache=True)
+def _step_lanes(table, u0, u1, u2, dt):
+    """Advance every lane of a chunk by one RK4 step of :func:`_rk4` (inputs u held)."""
+    # slope 0 makes the first stage point x itself; the sum starts at 0
+    table[_ROW_SLOPE * LANES:(_ROW_SUM + N_STATES) * LANES] = 0.0
+    _stage_lanes(table, 0.0, 1.0, u0, u1, u2)
+    _stage_lanes(table, 0.5 * dt, 2.0, u0, u1, u2)
+    _stage_lanes(table, 0.5 * dt, 2.0, u0, u1, u2)
+    _stage_lanes(table, dt, 1.0, u0, u1, u2)
+    _update_lanes(table, dt / 6.0)
+
+
 @njit(cache=True, fastmath=_FAST)
-def _simulate_candidate(parameters, fixed_matrix, initial_state, inputs, dt, trajectory,
-                        matrix, work, features, coefficients, wind):
-    fill_coefficient_matrix(parameters, fixed_matrix, matrix)
-    trajectory[0, :] = initial_state
-    frozen = False
+def _accumulate_lanes(table, measured, weights):
+    """Add sum_i w_i c_k (x_i - x_hat_i)^2 of the current states to every lane's fitness.
+
+    ``measured`` and ``weights`` (w_i c_k) are 10-tuples; the sum runs in the reference order.
+    """
+    for lane in range(LANES):
+        x = _lane_row(table, _ROW_STATE, lane)
+        total = table[_ROW_FITNESS * LANES + lane]
+        e = x[0] - measured[0]
+        total += weights[0] * e * e
+        e = x[1] - measured[1]
+        total += weights[1] * e * e
+        e = x[2] - measured[2]
+        total += weights[2] * e * e
+        e = x[3] - measured[3]
+        total += weights[3] * e * e
+        e = x[4] - measured[4]
+        total += weights[4] * e * e
+        e = x[5] - measured[5]
+        total += weights[5] * e * e
+        e = x[6] - measured[6]
+        total += weights[6] * e * e
+        e = x[7] - measured[7]
+        total += weights[7] * e * e
+        e = x[8] - measured[8]
+        total += weights[8] * e * e
+        e = x[9] - measured[9]
+        total += weights[9] * e * e
+        table[_ROW_FITNESS * LANES + lane] = total
+
+
+@njit(cache=True)
+def _any_active(table):
+    """Return True while some lane of the chunk is still integrated."""
+    active = 0.0
+    for lane in range(LANES):
+        active += table[_ROW_ACTIVE * LANES + lane]
+    return active > 0.0
+
+
+@njit(cache=True)
+def _load_chunk(table, candidates, first, fixed_matrix, initial_state):
+    """Fill a lane table with candidates first.. (padded with the last one), K as the reference.
+
+    No fast-math here: K = fixed + parameters is summed exactly as
+    :func:`~.aerodynamics.coefficient_matrix` does.
+    """
+    last = candidates.shape[0] - 1
+    for lane in range(LANES):
+        c = min(first + lane, last)
+        for i in range(N_STATES):
+            table[(_ROW_STATE + i) * LANES + lane] = initial_state[i]
+        for i in range(N_COEFFICIENTS):
+            for j in range(N_FEATURES):
+                table[(_ROW_MATRIX + i * N_FEATURES + j) * LANES + lane] = fixed_matrix[i, j]
+        for k in range(N_PARAMETERS):
+            row = _ROW_MATRIX + _SLOT_ROWS[k] * N_FEATURES + _SLOT_COLS[k]
+            table[row * LANES + lane] += candidates[c, k]
+        table[_ROW_ACTIVE * LANES + lane] = 1.0
+        table[_ROW_FITNESS * LANES + lane] = 0.0
+
+
+@njit(cache=True, fastmath=_FAST)
+def _weight_row(output_weights, time_weight):
+    """Return the 10-tuple w_i c_k (one rounding each, as in the reference sum)."""
+    return (output_weights[0] * time_weight, output_weights[1] * time_weight,
+            output_weights[2] * time_weight, output_weights[3] * time_weight,
+            output_weights[4] * time_weight, output_weights[5] * time_weight,
+            output_weights[6] * time_weight, output_weights[7] * time_weight,
+            output_weights[8] * time_weight, output_weights[9] * time_weight)
+
+
+@njit(cache=True)
+def _chunk_fitness(table, inputs, measured, output_weights, time_weights, dt):
+    """Integrate a loaded chunk over the window, accumulating the fitness (15)."""
+    _accumulate_lanes(table, _array_row(measured, 0),
+                      _weight_row(output_weights, time_weights[0]))
+    active = True
     for k in range(1, inputs.shape[0]):
-        if frozen:
-            trajectory[k, :] = trajectory[k - 1, :]
-            continue
-        _rk4_fast(MODEL_REDUCED, matrix, trajectory[k - 1], inputs[k - 1], wind, dt,
-                  trajectory[k], work, features, coefficients)
-        if _diverged(trajectory[k]):
-            trajectory[k, :] = trajectory[k - 1, :]
-            frozen = True
+        if active:
+            _step_lanes(table, inputs[k - 1, 0], inputs[k - 1, 1], inputs[k - 1, 2], dt)
+            active = _any_active(table)
+        _accumulate_lanes(table, _array_row(measured, k),
+                          _weight_row(output_weights, time_weights[k]))
 
 
-@njit(cache=True, parallel=True, nogil=True, fastmath=_FAST)
-def _batch_simulate(candidates, fixed_matrix, initial_state, inputs, dt, trajectories):
-    for c in prange(candidates.shape[0]):
-        _simulate_candidate(candidates[c], fixed_matrix, initial_state, inputs, dt,
-                            trajectories[c], np.empty((N_COEFFICIENTS, N_FEATURES)),
-                            np.empty((5, N_STATES)), np.empty(N_FEATURES),
-                            np.empty(N_COEFFICIENTS), np.zeros(N_WIND_INPUTS))
+@njit(cache=True)
+def _store_lanes(table, trajectories, first, count, k):
+    """Copy the states of lanes 0..count-1 to sample k of trajectories first.. ."""
+    for lane in range(count):
+        for i in range(N_STATES):
+            trajectories[first + lane, k, i] = table[(_ROW_STATE + i) * LANES + lane]
 
 
-@njit(cache=True, parallel=True, nogil=True, fastmath=_FAST)
-def _batch_fitness(candidates, fixed_matrix, initial_state, inputs, measured, output_weights,
-                   time_weights, dt, fitness):
-    n = inputs.shape[0]
-    for c in prange(candidates.shape[0]):
-        trajectory = np.empty((n, N_STATES))
-        _simulate_candidate(candidates[c], fixed_matrix, initial_state, inputs, dt, trajectory,
-                            np.empty((N_COEFFICIENTS, N_FEATURES)), np.empty((5, N_STATES)),
-                            np.empty(N_FEATURES), np.empty(N_COEFFICIENTS),
-                            np.zeros(N_WIND_INPUTS))
-        total = 0.0
-        for k in range(n):
-            for i in range(N_STATES):
-                e = trajectory[k, i] - measured[k, i]
-                total += output_weights[i] * time_weights[k] * e * e
-        fitness[c] = total
+@njit(cache=True)
+def _chunk_trajectories(table, inputs, dt, trajectories, first, count):
+    """Integrate a loaded chunk over the window, storing lanes 0..count-1 into trajectories."""
+    _store_lanes(table, trajectories, first, count, 0)
+    active = True
+    for k in range(1, inputs.shape[0]):
+        if active:
+            _step_lanes(table, inputs[k - 1, 0], inputs[k - 1, 1], inputs[k - 1, 2], dt)
+            active = _any_active(table)
+        _store_lanes(table, trajectories, first, count, k)
+
+
+# --- sharing the chunks of a batch among threads --------------------------------------------
+
+# int64 counters of a batch: next chunk to take, chunks done, 1 if a helper failed
+_NEXT, _DONE, _FAILED = 0, 1, 2
+
+
+@intrinsic
+def _atomic_increment(typingctx, counters, index):
+    """Atomically add 1 to int64 ``counters[index]``; return the value before."""
+    if not (isinstance(counters, types.Array) and counters.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array_type, index_type = signature.args
+        array = context.make_array(array_type)(context, builder, args[0])
+        position = context.cast(builder, args[1], index_type, types.intp)
+        pointer = cgutils.get_item_pointer(context, builder, array_type, array, [position])
+        return builder.atomic_rmw('add', pointer, ir.Constant(ir.IntType(64), 1), 'seq_cst')
+    return types.int64(counters, index), codegen
+
+
+@intrinsic
+def _atomic_read(typingctx, counters, index):
+    """Atomically read int64 ``counters[index]``."""
+    if not (isinstance(counters, types.Array) and counters.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array_type, index_type = signature.args
+        array = context.make_array(array_type)(context, builder, args[0])
+        position = context.cast(builder, args[1], index_type, types.intp)
+        pointer = cgutils.get_item_pointer(context, builder, array_type, array, [position])
+        return builder.load_atomic(pointer, 'seq_cst', 8)
+    return types.int64(counters, index), codegen
+
+
+@njit(cache=True, nogil=True)
+def _wait_for_chunks(counters, chunks, spins):
+    """Spin until ``chunks`` chunks are done (True) or ``spins`` reads have passed (False)."""
+    for _ in range(spins):
+        if _atomic_read(counters, _DONE) >= chunks:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _fitness_chunks(counters, candidates, fixed_matrix, initial_state, inputs, measured,
+                    output_weights, time_weights, dt, fitness):
+    """Take chunks (counters[0]) until none is left, computing their fitness; count them done.
+
+    Run by the calling thread and by the helper threads at once (GIL released).
+    """
+    n = candidates.shape[0]
+    chunks = (n + LANES - 1) // LANES
+    table = np.empty(_TABLE_SIZE)
+    while True:
+        b = _atomic_increment(counters, _NEXT)
+        if b >= chunks:
+            break
+        first = b * LANES
+        _load_chunk(table, candidates, first, fixed_matrix, initial_state)
+        _chunk_fitness(table, inputs, measured, output_weights, time_weights, dt)
+        for lane in range(min(LANES, n - first)):
+            fitness[first + lane] = table[_ROW_FITNESS * LANES + lane]
+        _atomic_increment(counters, _DONE)
+
+
+@njit(cache=True, nogil=True)
+def _trajectory_chunks(counters, candidates, fixed_matrix, initial_state, inputs, dt,
+                       trajectories):
+    """As :func:`_fitness_chunks`, storing the trajectories."""
+    n = candidates.shape[0]
+    chunks = (n + LANES - 1) // LANES
+    table = np.empty(_TABLE_SIZE)
+    while True:
+        b = _atomic_increment(counters, _NEXT)
+        if b >= chunks:
+            break
+        first = b * LANES
+        _load_chunk(table, candidates, first, fixed_matrix, initial_state)
+        _chunk_trajectories(table, inputs, dt, trajectories, first, min(LANES, n - first))
+        _atomic_increment(counters, _DONE)
+
+
+class _HelperThreads:
+    """Persistent daemon threads that join the calling thread on the chunks of a batch.
+
+    Work sharing without a barrier: the caller and the helpers take chunks from one atomic
+    counter, and the caller returns as soon as every chunk is done.  A helper that is late (its
+    core busy with another process) finds no chunk left and costs nothing, where a fork-join
+    pool (numba's prange) would make the caller wait for it.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._queues = []
+
+    def submit(self, helpers, function, args):
+        """Have ``helpers`` threads call ``function(*args)`` (started on first use)."""
+        with self._lock:
+            while len(self._queues) < helpers:
+                jobs = queue.SimpleQueue()
+                threading.Thread(target=self._serve, args=(jobs,), daemon=True,
+                                 name=f'reentry-kernel-{len(self._queues) + 1}').start()
+                self._queues.append(jobs)
+            queues = self._queues[:helpers]
+        for jobs in queues:
+            jobs.put((function, args))
+
+    @staticmethod
+    def _serve(jobs):
+        while True:
+            function, args = jobs.get()
+            try:
+                function(*args)
+            except BaseException:  # noqa: B902 -- flag it: the caller then redoes the batch
+                args[0][_FAILED] = 1
+
+
+_HELPERS = _HelperThreads()
+
+
+def _forget_helpers_in_child():
+    """Start afresh after fork(): the child has none of the parent's helper threads."""
+    global _HELPERS
+    _HELPERS = _HelperThreads()
+
+
+os.register_at_fork(after_in_child=_forget_helpers_in_child)
+
+#: Atomic reads of the done counter between yields while the caller waits for a helper.
+_WAIT_SPINS = 20000
+
+
+def _run_chunks(function, n_candidates, args):
+    """Compute all chunks of a batch with ``function`` on numba.get_num_threads() threads."""
+    chunks = -(-n_candidates // LANES)
+    counters = np.zeros(3, dtype=np.int64)
+    helpers = min(numba.get_num_threads(), chunks) - 1
+    if helpers > 0:
+        _HELPERS.submit(helpers, function, (counters,) + args)
+    function(counters, *args)
+    while not _wait_for_chunks(counters, chunks, _WAIT_SPINS):
+        if counters[_FAILED]:   # a chunk taken by a failed helper will never be done
+            function(np.zeros(3, dtype=np.int64), *args)
+            break
+        time.sleep(0)   # a helper is finishing its last chunk
 
 
 def batch_simulate(candidates, fixed_matrix, initial_state, inputs, dt):
@@ -151,8 +548,9 @@ def batch_simulate(candidates, fixed_matrix, initial_state, inputs, dt):
     candidates = np.ascontiguousarray(np.atleast_2d(candidates), dtype=float)
     inputs = np.ascontiguousarray(inputs, dtype=float)
     out = np.empty((candidates.shape[0], inputs.shape[0], N_STATES))
-    _batch_simulate(candidates, np.ascontiguousarray(fixed_matrix, dtype=float),
-                    np.ascontiguousarray(initial_state, dtype=float), inputs, float(dt), out)
+    _run_chunks(_trajectory_chunks, candidates.shape[0],
+                (candidates, np.ascontiguousarray(fixed_matrix, dtype=float),
+                 np.ascontiguousarray(initial_state, dtype=float), inputs, float(dt), out))
     return out
 
 
@@ -165,10 +563,11 @@ def batch_fitness(candidates, fixed_matrix, initial_state, inputs, measured, out
     """
     candidates = np.ascontiguousarray(np.atleast_2d(candidates), dtype=float)
     out = np.empty(candidates.shape[0])
-    _batch_fitness(candidates, np.ascontiguousarray(fixed_matrix, dtype=float),
-                   np.ascontiguousarray(initial_state, dtype=float),
-                   np.ascontiguousarray(inputs, dtype=float),
-                   np.ascontiguousarray(measured, dtype=float),
-                   np.ascontiguousarray(output_weights, dtype=float),
-                   np.ascontiguousarray(time_weights, dtype=float), float(dt), out)
+    _run_chunks(_fitness_chunks, candidates.shape[0],
+                (candidates, np.ascontiguousarray(fixed_matrix, dtype=float),
+                 np.ascontiguousarray(initial_state, dtype=float),
+                 np.ascontiguousarray(inputs, dtype=float),
+                 np.ascontiguousarray(measured, dtype=float),
+                 np.ascontiguousarray(output_weights, dtype=float),
+                 np.ascontiguousarray(time_weights, dtype=float), float(dt), out))
     return out

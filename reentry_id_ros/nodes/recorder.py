@@ -93,7 +93,10 @@ class RecorderNode(ReentryNode):
         self.splitting = p['max_bag_size'] > 0 or p['max_bag_duration'] > 0
         self.paths = []
         self.received = dict.fromkeys(self.topics, 0)
+        # A message counts as written once the chunk holding it reached the file (a flush or
+        # the close succeeded); until then it is pending, and lost if the file then fails.
         self.written = dict.fromkeys(self.topics, 0)
+        self._pending = dict.fromkeys(self.topics, 0)
         self.repeated = 0
         self._latched = {}
         self._failed = None
@@ -172,13 +175,25 @@ class RecorderNode(ReentryNode):
         writer = self.writer
         if writer is None or writer.closed:
             return
+        if self._failed is not None:
+            writer.close()      # best effort: what reached the file before the failure stays
+            return
         writer.add_metadata(COUNTS_METADATA_NAME, {
             'file_index': str(len(self.paths) - 1),
             'received': json.dumps(self.received, sort_keys=True),
-            'written': json.dumps(self.written, sort_keys=True),
+            'written': json.dumps(self._confirmed_and_pending(), sort_keys=True),
             'written_this_file': json.dumps(writer.counts, sort_keys=True),
         })
         writer.close()
+        self._confirm_pending()
+
+    def _confirmed_and_pending(self):
+        return {t: self.written[t] + self._pending[t] for t in self.topics}
+
+    def _confirm_pending(self):
+        for topic in self.topics:
+            self.written[topic] += self._pending[topic]
+            self._pending[topic] = 0
 
     def _split_if_due(self, stamp_ns):
         if not self.splitting or self._file_first_ns is None:
@@ -212,7 +227,7 @@ class RecorderNode(ReentryNode):
             except OSError as exc:
                 self._fail(f'cannot write {self.paths[-1]}: {exc.strerror or exc}')
                 return
-            self.written[topic] += 1
+            self._pending[topic] += 1
             self._file_bytes += len(data)
             if self._file_first_ns is None:
                 self._file_first_ns = stamp_ns
@@ -233,6 +248,8 @@ class RecorderNode(ReentryNode):
                 self.writer.flush()
             except OSError as exc:
                 self._fail(f'cannot write {self.paths[-1]}: {exc.strerror or exc}')
+                return
+            self._confirm_pending()
 
     def _fail(self, reason):
         self._failed = reason

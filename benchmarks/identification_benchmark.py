@@ -1,0 +1,135 @@
+"""Time one LFPIO identification per window with the compiled kernel and the reference kernel.
+
+The paper's settings: N_p = 50 pigeons, N_cm = 50 iterations, D_s = 16, i.e. 42,550 fitness
+evaluations per window (:func:`~reentry_id_ros.core.optimisers.lfpio_evaluations`), on the
+1.5 s windows of a simulated flight in 'normal' winds.  For each window,
+``identify_window(..., algorithm='lfpio', uncertainty=False)`` with the window's seed; then the
+same optimisation on the first windows with a batched fitness that loops over the candidates
+calling the plain :func:`~reentry_id_ros.core.integration.reference_window` (about 10 s per
+window).  Prints median, min and max wall time per window of both and their ratio.
+
+Run from the repository root: ``.venv/bin/python benchmarks/identification_benchmark.py``.
+"""
+import argparse
+import os
+import sys
+import time
+
+os.environ.setdefault('NUMBA_NUM_THREADS', '2')
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+from reentry_id_ros.core.fitness import WindowFitness  # noqa: E402
+from reentry_id_ros.core.identification import (  # noqa: E402
+    contiguous_window_starts, DEFAULT_WINDOW_LENGTH, identify_window, preset_model,
+    sample_spacing, window_seed)
+from reentry_id_ros.core.integration import reference_window  # noqa: E402
+from reentry_id_ros.core.optimisers import lfpio_evaluations, minimise  # noqa: E402
+from reentry_id_ros.core.parameters import LOWER_BOUNDS, N_PARAMETERS, UPPER_BOUNDS  # noqa: E402
+from reentry_id_ros.core.simulation import SimulationConfig, simulate_flight  # noqa: E402
+
+POPULATION = 50
+ITERATIONS = 50
+SEED = 1
+
+
+class ReferenceWindowFitness(WindowFitness):
+    """The fitness (15) of a window computed candidate by candidate with the reference loop."""
+
+    def __call__(self, candidates):
+        """Fitness (N,) of candidates (N, 16) by :func:`reference_window`, one at a time."""
+        candidates = np.atleast_2d(np.asarray(candidates, dtype=float))
+        out = np.empty(len(candidates))
+        weights = self.time_weights[:, None] * self.output_weights[None, :]
+        for c, candidate in enumerate(candidates):
+            trajectory = reference_window(candidate, self.fixed_matrix, self.states[0],
+                                          self.inputs, self.dt)
+            error = trajectory - self.states
+            out[c] = np.sum(weights * error * error)
+        return out
+
+
+def flight_windows(n_windows, seed=SEED):
+    """Return the first ``n_windows`` windows (times, states, inputs) of a 'normal'-wind flight."""
+    duration = DEFAULT_WINDOW_LENGTH * 0.03 * (n_windows + 1)
+    flight = simulate_flight(SimulationConfig(wind='normal', seed=seed, duration=duration))
+    starts, _ = contiguous_window_starts(flight.time)
+    windows = []
+    for start in starts[:n_windows]:
+        stop = start + DEFAULT_WINDOW_LENGTH
+        windows.append((flight.time[start:stop], flight.states[start:stop],
+                        flight.inputs[start:stop]))
+    return windows
+
+
+def summary(label, times):
+    """One line: median, min and max of ``times`` (s)."""
+    times = np.asarray(times)
+    return (f'{label:30s} median {np.median(times):8.3f} s   min {times.min():8.3f} s   '
+            f'max {times.max():8.3f} s   ({len(times)} windows)')
+
+
+def main(argv=None):
+    """Run the identification benchmark and print its figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--windows', type=int, default=8,
+                        help='windows identified with the compiled kernel (default 8)')
+    parser.add_argument('--reference-windows', type=int, default=5,
+                        help='windows identified with the reference kernel (default 5; 0 skips)')
+    args = parser.parse_args(argv)
+    if args.windows < 1 or args.reference_windows < 0:
+        parser.error('--windows must be >= 1 and --reference-windows >= 0')
+
+    windows = flight_windows(max(args.windows, args.reference_windows))
+    expected = lfpio_evaluations(POPULATION, ITERATIONS, N_PARAMETERS)
+    print(f'LFPIO N_p={POPULATION} N_cm={ITERATIONS} D_s={N_PARAMETERS}: {expected} evaluations '
+          f'per window; numba {numba.__version__}, {numba.get_num_threads()} thread(s); '
+          f'load average {os.getloadavg()[0]:.2f}')
+    # compile (or load) the kernel before timing
+    times, states, inputs = windows[0]
+    WindowFitness(states, inputs, sample_spacing(times), preset_model()[1])(
+        np.atleast_2d(preset_model()[0]))
+
+    kernel_times, kernel_fitness = [], []
+    for w, (times, states, inputs) in enumerate(windows[:args.windows]):
+        started = time.perf_counter()
+        estimate = identify_window(times, states, inputs, algorithm='lfpio',
+                                   seed=window_seed(SEED, times[0]), index=w,
+                                   population=POPULATION, iterations=ITERATIONS,
+                                   uncertainty=False)
+        kernel_times.append(time.perf_counter() - started)
+        kernel_fitness.append(estimate.fitness)
+        assert estimate.evaluations == expected, estimate.evaluations
+        print(f'  window {w} t0={times[0]:6.2f} s  compiled kernel {kernel_times[-1]:7.3f} s  '
+              f'best fitness {estimate.fitness:.6g}')
+    print(summary('compiled kernel (batch_fitness)', kernel_times))
+
+    if args.reference_windows == 0:
+        return
+    reference_times = []
+    for w, (times, states, inputs) in enumerate(windows[:args.reference_windows]):
+        fitness = ReferenceWindowFitness(states, inputs, sample_spacing(times),
+                                         preset_model()[1])
+        started = time.perf_counter()
+        result = minimise('lfpio', fitness, LOWER_BOUNDS, UPPER_BOUNDS,
+                          seed=window_seed(SEED, times[0]), population=POPULATION,
+                          iterations=ITERATIONS)
+        reference_times.append(time.perf_counter() - started)
+        agree = ''
+        if w < len(kernel_fitness):
+            agree = (f'  (compiled kernel: {kernel_fitness[w]:.6g}, relative difference '
+                     f'{abs(result.best_fitness - kernel_fitness[w]) / kernel_fitness[w]:.1e})')
+        print(f'  window {w} t0={times[0]:6.2f} s  reference kernel {reference_times[-1]:7.3f} s  '
+              f'best fitness {result.best_fitness:.6g}{agree}')
+    print(summary('reference kernel (per candidate)', reference_times))
+    n = min(len(kernel_times), len(reference_times))
+    same = np.median(reference_times[:n]) / np.median(kernel_times[:n])
+    print(f'ratio of medians reference / compiled: '
+          f'{np.median(reference_times) / np.median(kernel_times):.1f} x '
+          f'(the same {n} windows: {same:.1f} x)')
+
+
+if __name__ == '__main__':
+    main()
