@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from reentry_id_ros.cli import positive_int
 from reentry_id_ros.core.fitness import WindowFitness
 from reentry_id_ros.core.identification import (DEFAULT_WINDOW_LENGTH, identify_window,
                                                 parameter_uncertainty, preset_model,
@@ -614,16 +615,19 @@ def summary_statements(results, rows=None, cr_rows=None):
             continue
         ranking = sorted(mine, key=lambda r: r['median'])
         lines.append(
-            f'{wind.capitalize()} winds ({lfpio["runs"]} runs): median final fitness '
+            f'{_wind_label(wind).capitalize()} ({lfpio["runs"]} runs): median final fitness '
             + ', '.join(f'{_name(r["method"])} {r["median"]:.4g}' for r in mine)
             + ' (lower is better); ranking by median: '
             + ' < '.join(_name(r['method']) for r in ranking) + '.')
         if 'fitness_at_truth_median' in lfpio:
             at_truth = lfpio['fitness_at_truth_median']
             below = [_name(r['method']) for r in mine if r['median'] < at_truth]
+            why = ('zero up to rounding: without wind the preset model has the structure of the '
+                   'actual system' if wind == 'none' else
+                   'it is not zero because the identifier does not know the wind')
             lines.append(
                 f'  The fitness of the true parameters is {at_truth:.4g} (median over the '
-                'windows; it is not zero because the identifier does not know the wind). '
+                f'windows; {why}). '
                 + (f'{", ".join(below)} fit the window better than the true parameters at the '
                    'median: with the wind unmodelled, the minimum of (15) is not at the truth, '
                    'so a lower fitness need not mean better parameters.' if below
@@ -689,10 +693,11 @@ def summary_statements(results, rows=None, cr_rows=None):
             '  Median wall time per window: '
             + ', '.join(f'{_name(r["method"])} {r["wall_median_s"]:.3g} s' for r in mine) + '.')
         if losses:
-            lines.append(f'  Where LFPIO loses ({wind} winds): {", ".join(losses)} reach a '
+            lines.append(f'  Where LFPIO loses ({_wind_label(wind)}): {", ".join(losses)} reach a '
                          'significantly lower final fitness.')
         else:
-            lines.append(f'  No baseline is significantly better than LFPIO in {wind} winds.')
+            lines.append('  No baseline is significantly better than LFPIO in '
+                         f'{_wind_label(wind)}.')
         seconds = settings['window_length'] * settings['dt']
         for column, noise in (('truth', 'the unmodelled wind as output noise'),
                               ('truth_sensor', 'the sensor noise only')):
@@ -704,7 +709,7 @@ def summary_statements(results, rows=None, cr_rows=None):
             poor = [n for n, v in values.items() if 1.0 <= v < math.inf]
             never = [n for n, v in values.items() if v == math.inf]
             lines.append(
-                f'  Cramer-Rao bounds at the true parameters with {noise} ({wind} winds, '
+                f'  Cramer-Rao bounds at the true parameters with {noise} ({_wind_label(wind)}, '
                 f'median over the windows): {len(good)} of {len(values)} parameters within '
                 f'10 % ({", ".join(good) or "none"}); {len(poor)} with a standard error above '
                 f'their own size ({", ".join(poor) or "none"})'
@@ -927,8 +932,8 @@ def plot_convergence(results, wind, path):
                      'shown: its iterations are restarts)', fontsize=8)
     by_ev.set_xlabel('fitness evaluations')
     by_ev.set_xscale('log')
-    by_it.set_title(f'{wind} winds: mean over runs, shaded 25-75 %')
-    by_ev.set_title(f'{wind} winds: against evaluations')
+    by_it.set_title(f'{_wind_label(wind)}: mean over runs, shaded 25-75 %')
+    by_ev.set_title(f'{_wind_label(wind)}: against evaluations')
     by_ev.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -973,8 +978,8 @@ def plot_outputs(results, wind, path):
         ax.grid(True, alpha=0.3)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc='lower center', ncol=min(len(labels), 4), fontsize=8)
-    fig.suptitle(f'{wind} winds, run {run} (window at {times[0]:.2f} s): identified vs actual '
-                 'outputs (curves leaving the axes diverge)')
+    fig.suptitle(f'{_wind_label(wind)}, run {run} (window at {times[0]:.2f} s): identified vs '
+                 'actual outputs (curves leaving the axes diverge)')
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -993,11 +998,11 @@ def write_report(results, out, echo=True):
             continue
         name = f'fig5_convergence_{wind}.png'
         plot_convergence(results, wind, os.path.join(out, name))
-        figures.append((name, f'Figure 5, {wind} winds: mean best-so-far fitness against '
+        figures.append((name, f'Figure 5, {_wind_label(wind)}: mean best-so-far fitness against '
                               'iteration and against fitness evaluations.'))
         name = f'fig{figure_number[wind]}_outputs_{wind}.png'
         plot_outputs(results, wind, os.path.join(out, name))
-        figures.append((name, f'Figure {figure_number[wind]}, {wind} winds: identified vs '
+        figures.append((name, f'Figure {figure_number[wind]}, {_wind_label(wind)}: identified vs '
                               'actual outputs over one window.'))
     write_table_csv(os.path.join(out, 'table.csv'), rows)
     write_cramer_rao_csv(os.path.join(out, 'cramer_rao.csv'), cr_rows)
@@ -1069,14 +1074,8 @@ def load_results(out):
 # Command line
 # ---------------------------------------------------------------------------------------------
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'{text!r} must be at least 1')
-    return value
+def _wind_label(wind):
+    return 'no wind' if wind == 'none' else f'{wind} winds'
 
 
 def _csv_choice(choices):
@@ -1092,7 +1091,7 @@ def _csv_choice(choices):
 
 def add_arguments(parser):
     """Add the ``bench`` options to its subparser."""
-    parser.add_argument('--runs', type=_positive_int, default=50,
+    parser.add_argument('--runs', type=positive_int, default=50,
                         help='runs per wind level (paper: 50)')
     parser.add_argument('--algorithms', type=_csv_choice(BENCH_ALGORITHMS),
                         default=BENCH_ALGORITHMS,
@@ -1108,21 +1107,21 @@ def add_arguments(parser):
                              'evaluations. Default iterations')
     parser.add_argument('--seed', type=int, default=1,
                         help='flight seed; run r optimises with a seed derived from it and r')
-    parser.add_argument('--population', type=_positive_int, default=50,
+    parser.add_argument('--population', type=positive_int, default=50,
                         help='N_p, population of every swarm method (default 50)')
-    parser.add_argument('--iterations', type=_positive_int, default=50,
+    parser.add_argument('--iterations', type=positive_int, default=50,
                         help='N_cm (default 50)')
     parser.add_argument('--truth-model', choices=('reduced', 'full'), default='reduced',
                         help='actual system: reduced (structure of the preset model) or full '
                              '(Keshmiri fit: model-structure error); default reduced')
-    parser.add_argument('--windows', type=_positive_int, default=None,
+    parser.add_argument('--windows', type=positive_int, default=None,
                         help='windows per flight; run r uses window r mod n (default: one '
                              'window per run)')
-    parser.add_argument('--lm-starts', type=_positive_int, default=None,
+    parser.add_argument('--lm-starts', type=positive_int, default=None,
                         help='LM random starts (default: restart until the budget is spent)')
     parser.add_argument('--figure-run', type=int, default=0,
                         help='run whose estimates Figures 6-7 show (default 0)')
-    parser.add_argument('--workers', type=_positive_int, default=2,
+    parser.add_argument('--workers', type=positive_int, default=2,
                         help='processes (each with one numba thread); 1 runs in-process with '
                              'the kernel parallel over candidates; default 2')
     parser.add_argument('--out', default='results',
