@@ -29,8 +29,8 @@ def test_sample_bag_holds_a_whole_flight_and_its_estimates(wind):
     assert list(estimates[0].name) == list(PARAMETER_NAMES) + [m.FITNESS_NAME]
     # The recorded online estimates equal offline identification of the same windows with the
     # demo's settings (LFPIO, N_p = N_cm = 50, seed 1): replay == offline, on committed data.
-    first_two = [e for _, e in zip(range(2), identify_flight(flight, algorithm='lfpio', seed=1,
-                                                              uncertainty=False))]
+    offline = identify_flight(flight, algorithm='lfpio', seed=1, uncertainty=False)
+    first_two = [e for _, e in zip(range(2), offline)]
     for online, offline in zip(estimates, first_two):
         params, fitness, _ = m.read_parameters(online)
         np.testing.assert_array_equal(params, offline.parameters)
