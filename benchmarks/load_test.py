@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import re
-import subprocess
 import sys
 import tempfile
 import threading
@@ -72,58 +71,6 @@ class RssSampler(threading.Thread):
         self.join()
 
 
-class Node:
-    """A node process with its parameters on the command line and its log in a file."""
-
-    def __init__(self, node, env, work_dir, **params):
-        self.node = node
-        self.log_path = Path(work_dir) / f'{node}.log'
-        command = [sys.executable, '-m', f'reentry_id_ros.nodes.{node}', '--ros-args']
-        for name, value in params.items():
-            command += ['-p', f'{name}:={_ros_value(value)}']
-        self._log = open(self.log_path, 'w')
-        self.popen = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, env=env, cwd=work_dir,
-                                      start_new_session=True)
-
-    def log(self):
-        """Return what the process wrote so far."""
-        return self.log_path.read_text()
-
-    def wait_for(self, pattern, timeout):
-        """Wait until ``pattern`` is in the log; return the match (RuntimeError if not)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            match = re.search(pattern, self.log())
-            if match:
-                return match
-            if self.popen.poll() is not None:
-                break
-            time.sleep(0.05)
-        match = re.search(pattern, self.log())
-        if match:
-            return match
-        raise RuntimeError(f'{self.node} did not log {pattern!r}:\n{self.log()}')
-
-    def stop(self, timeout=10.0):
-        """SIGINT, SIGKILL if it does not end within ``timeout`` s; return the exit status."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(2)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait()
-        self._log.close()
-        return self.popen.returncode
-
-
-def _ros_value(value):
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    return str(value)
-
-
 def run_load(env, work_dir, rate, duration, algorithm='lfpio', population=10,
              iterations=200, max_backlog=3, seed=3):
     """Run one load case; return its figures as a dict.
@@ -133,33 +80,35 @@ def run_load(env, work_dir, rate, duration, algorithm='lfpio', population=10,
     """
     from reentry_id_ros import messages as m
     from reentry_id_ros.io.bag import BagReader
+    from reentry_id_ros.processes import NodeProcess
     work_dir = Path(work_dir)
     nodes = []
     sampler = None
     try:
-        recorder = Node('recorder', env, work_dir, output_dir=str(work_dir), bag_name='load')
+        recorder = NodeProcess('recorder', dict(output_dir=str(work_dir), bag_name='load'),
+                               env, work_dir)
         nodes.append(recorder)
-        identifier = Node('identifier', env, work_dir, algorithm=algorithm,
-                          population=population, iterations=iterations, seed=seed,
-                          max_backlog=max_backlog, uncertainty=False)
+        identifier = NodeProcess('identifier', dict(
+            algorithm=algorithm, population=population, iterations=iterations, seed=seed,
+            max_backlog=max_backlog, uncertainty=False), env, work_dir)
         nodes.append(identifier)
         sampler = RssSampler(identifier.popen.pid)
         sampler.start()
-        recorder.wait_for('recording ', 60)
-        identifier.wait_for(r'optimiser ready|warm-up failed', 120)
+        recorder.wait_for_log('recording ', 60)
+        identifier.wait_for_log(r'optimiser ready|warm-up failed', 120)
         rss_ready = rss_kib(identifier.popen.pid)
         started = time.monotonic()
-        simulator = Node('simulator', env, work_dir, wind='normal', seed=seed,
-                         duration=float(duration), rate=float(rate), wait_for_subscribers=2,
-                         wait_for_wind_subscribers=1)
+        simulator = NodeProcess('simulator', dict(
+            wind='normal', seed=seed, duration=float(duration), rate=float(rate),
+            wait_for_subscribers=2, wait_for_wind_subscribers=1), env, work_dir)
         nodes.append(simulator)
         if simulator.popen.wait(duration + 300) != 0:
             raise RuntimeError(f'simulator failed:\n{simulator.log()}')
-        published = json.loads(simulator.wait_for(r'published (\{.*\})', 5).group(1))
+        published = json.loads(simulator.wait_for_log(r'published (\{.*\})', 5).group(1))
         samples = published[m.STATES_TOPIC]
         formed = samples // WINDOW_LENGTH
         # The newest window is never dropped: once it is out, the identifier is done.
-        identifier.wait_for(rf'window {formed - 1} \[[^\]]*\] s: ', 600)
+        identifier.wait_for_log(rf'window {formed - 1} \[[^\]]*\] s: ', 600)
         wall = time.monotonic() - started
         sampler.stop()
         if identifier.stop() != 0 or recorder.stop() != 0:

@@ -13,7 +13,6 @@ import argparse
 import json
 import re
 import signal
-import subprocess
 import sys
 import time
 import warnings
@@ -25,6 +24,7 @@ import yaml
 
 from reentry_id_ros.cli import positive_int
 from reentry_id_ros.core.identification import ALGORITHMS
+from reentry_id_ros.processes import NodeProcess
 
 #: Parameters shown in the table: lift (a12, a21), drag (a32), pitch (a42, a43),
 #: lateral-directional stability (a51, a62); see core/parameters.py.
@@ -66,50 +66,6 @@ def add_arguments(parser):
                         help='directory of the bag and the logs (default bags)')
     parser.add_argument('--timeout', type=float, default=170.0,
                         help='give up after this many s (default 170)')
-
-
-class _Process:
-    """One node process with its log file."""
-
-    def __init__(self, name, module, params_file, env, log_dir):
-        self.name = name
-        self.log_path = log_dir / f'{name}.log'
-        self._log = open(self.log_path, 'w')
-        self._read_offset = 0
-        self.popen = subprocess.Popen(
-            [sys.executable, '-m', f'reentry_id_ros.nodes.{module}', '--ros-args',
-             '--params-file', str(params_file)],
-            stdout=self._log, stderr=subprocess.STDOUT, env=env, stdin=subprocess.DEVNULL,
-            # Own session: a Ctrl-C in the terminal reaches the demo only, which then stops
-            # each node with one SIGINT (a second one would make the node exit at once).
-            start_new_session=True)
-
-    def poll(self):
-        return self.popen.poll()
-
-    def new_lines(self):
-        """Return the log lines written since the last call."""
-        with open(self.log_path) as f:
-            f.seek(self._read_offset)
-            text = f.read()
-        complete = text[:text.rfind('\n') + 1]
-        self._read_offset += len(complete.encode())
-        return complete.splitlines()
-
-    def log_text(self):
-        return self.log_path.read_text()
-
-    def stop(self, sig=signal.SIGINT, timeout=STOP_S):
-        """Signal the process and wait; kill it if it does not exit within ``timeout`` s."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(sig)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait()
-        self._log.close()
-        return self.popen.returncode
 
 
 def node_parameters(args, bag_name, output_dir):
@@ -170,13 +126,14 @@ def _run_in_domain(args, output_dir, domain):
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         for name in ('recorder', 'identifier', 'simulator'):
-            processes[name] = _Process(name, name, params_file, env, log_dir)
+            processes[name] = NodeProcess(name, None, env, log_dir, params_file=params_file,
+                                          name=name)
         status = _supervise(processes, args, started)
     except KeyboardInterrupt:
         print('demo: interrupted; stopping the nodes', file=sys.stderr)
         status = 130
     finally:
-        codes = {name: p.stop() for name, p in processes.items()}
+        codes = {name: p.stop(timeout=STOP_S) for name, p in processes.items()}
         signal.signal(signal.SIGTERM, previous)
     if status != 0:
         for name, code in codes.items():
@@ -186,7 +143,7 @@ def _run_in_domain(args, output_dir, domain):
     if codes.get('recorder') != 0:
         _print_tail(processes['recorder'], f'recorder exited with status {codes["recorder"]}')
         return 1
-    published = _published_counts(processes['simulator'].log_text())
+    published = _published_counts(processes['simulator'].log())
     elapsed = time.monotonic() - started
     return _report(bag_path, args.windows, published, elapsed)
 
@@ -225,7 +182,7 @@ def _supervise(processes, args, started):
 
 def _print_tail(process, headline, lines=15):
     print(f'demo: {headline}; last lines of {process.log_path}:', file=sys.stderr)
-    for line in process.log_text().splitlines()[-lines:]:
+    for line in process.log().splitlines()[-lines:]:
         print(f'  | {line}', file=sys.stderr)
 
 

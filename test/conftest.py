@@ -6,15 +6,12 @@ rmw_fastrtps_cpp, AMENT_PREFIX_PATH = the venv, and a ROS_DOMAIN_ID reserved thr
 """
 import contextlib
 import os
-import re
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
-import yaml
+
+from reentry_id_ros.processes import NodeProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 NODES = ('simulator', 'recorder', 'identifier', 'player', 'estimate_listener')
@@ -54,75 +51,6 @@ def ros_domain():
             yield result
         except OSError as exc:
             raise RuntimeError(f'OSError in a ROS test: {exc}') from exc
-
-
-class NodeProcess:
-    """A node started as ``python -m reentry_id_ros.nodes.<node> --ros-args --params-file``."""
-
-    def __init__(self, node, params, env, work_dir, extra_args=()):
-        self.node = node
-        self.work_dir = Path(work_dir)
-        stem = f'{node}_{time.monotonic_ns()}'
-        self.command = [sys.executable, '-m', f'reentry_id_ros.nodes.{node}', '--ros-args']
-        if params:
-            self.params_file = self.work_dir / f'{stem}.yaml'
-            self.params_file.write_text(yaml.safe_dump({node: {'ros__parameters': params}}))
-            self.command += ['--params-file', str(self.params_file)]
-        self.command += list(extra_args)
-        self.log_path = self.work_dir / f'{stem}.log'
-        self._log = open(self.log_path, 'w')
-        self.started = time.monotonic()
-        self.popen = subprocess.Popen(self.command, stdout=self._log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, env=env, cwd=self.work_dir,
-                                      start_new_session=True)
-
-    def log(self):
-        """Return everything the process wrote so far."""
-        return self.log_path.read_text()
-
-    def wait_for_log(self, pattern, timeout=30.0):
-        """Wait until ``pattern`` (regex) appears in the log; return the match."""
-        deadline = time.monotonic() + timeout
-        regex = re.compile(pattern)
-        while True:
-            match = regex.search(self.log())
-            if match:
-                return match
-            if self.popen.poll() is not None:
-                match = regex.search(self.log())
-                if match:
-                    return match
-                raise AssertionError(f'{self.node} exited ({self.popen.returncode}) before '
-                                     f'logging {pattern!r}:\n{self.log()}')
-            if time.monotonic() > deadline:
-                raise AssertionError(f'{self.node} did not log {pattern!r} within {timeout} s:'
-                                     f'\n{self.log()}')
-            time.sleep(0.05)
-
-    def wait(self, timeout):
-        """Wait for the exit; return the exit status (AssertionError on timeout)."""
-        try:
-            return self.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            raise AssertionError(f'{self.node} still running after {timeout} s:\n'
-                                 f'{self.log()}') from None
-
-    def send(self, sig):
-        """Send signal ``sig``."""
-        self.popen.send_signal(sig)
-
-    def stop(self, timeout=10.0):
-        """SIGINT, then SIGKILL if needed; return the exit status."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait()
-        if not self._log.closed:
-            self._log.close()
-        return self.popen.returncode
 
 
 class Launcher:

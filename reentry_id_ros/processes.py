@@ -1,0 +1,105 @@
+"""Node processes started by the demo, the load benchmark and the tests (no ROS import).
+
+One node runs as ``python -m reentry_id_ros.nodes.<node> --ros-args ...`` in its own session
+(a Ctrl-C in the terminal reaches only the supervisor, which stops each node with one SIGINT),
+with its output in a log file.  The caller passes the environment, which must carry the
+project's ROS settings (``nodes.common.ros_environment``: LOCALHOST discovery, its own domain).
+"""
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+
+class NodeProcess:
+    """A node process with its parameters (a dict or a YAML file) and its log in a file."""
+
+    def __init__(self, node, params, env, work_dir, extra_args=(), params_file=None,
+                 name=None):
+        self.node = node
+        self.name = name or node
+        self.work_dir = Path(work_dir)
+        stem = self.name if name else f'{node}_{time.monotonic_ns()}'
+        self.command = [sys.executable, '-m', f'reentry_id_ros.nodes.{node}', '--ros-args']
+        self.params_file = params_file
+        if params:
+            self.params_file = self.work_dir / f'{stem}.yaml'
+            self.params_file.write_text(yaml.safe_dump({node: {'ros__parameters': params}}))
+        if self.params_file is not None:
+            self.command += ['--params-file', str(self.params_file)]
+        self.command += list(extra_args)
+        self.log_path = self.work_dir / f'{stem}.log'
+        self._log = open(self.log_path, 'w')
+        self._read_offset = 0
+        self.started = time.monotonic()
+        self.popen = subprocess.Popen(self.command, stdout=self._log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, env=env, cwd=self.work_dir,
+                                      start_new_session=True)
+
+    def poll(self):
+        """Return the exit status, or None while running."""
+        return self.popen.poll()
+
+    def log(self):
+        """Return everything the process wrote so far."""
+        return self.log_path.read_text()
+
+    def new_lines(self):
+        """Return the complete log lines written since the last call."""
+        with open(self.log_path) as f:
+            f.seek(self._read_offset)
+            text = f.read()
+        complete = text[:text.rfind('\n') + 1]
+        self._read_offset += len(complete.encode())
+        return complete.splitlines()
+
+    def wait_for_log(self, pattern, timeout=30.0):
+        """Wait until ``pattern`` (regex) appears in the log; return the match.
+
+        AssertionError if the process exits or ``timeout`` s pass first.
+        """
+        deadline = time.monotonic() + timeout
+        regex = re.compile(pattern)
+        while True:
+            match = regex.search(self.log())
+            if match:
+                return match
+            if self.popen.poll() is not None:
+                match = regex.search(self.log())
+                if match:
+                    return match
+                raise AssertionError(f'{self.name} exited ({self.popen.returncode}) before '
+                                     f'logging {pattern!r}:\n{self.log()}')
+            if time.monotonic() > deadline:
+                raise AssertionError(f'{self.name} did not log {pattern!r} within {timeout} s:'
+                                     f'\n{self.log()}')
+            time.sleep(0.05)
+
+    def wait(self, timeout):
+        """Wait for the exit; return the exit status (AssertionError on timeout)."""
+        try:
+            return self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f'{self.name} still running after {timeout} s:\n'
+                                 f'{self.log()}') from None
+
+    def send(self, sig):
+        """Send signal ``sig``."""
+        self.popen.send_signal(sig)
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0):
+        """Send ``sig``, then SIGKILL if it has not ended within ``timeout`` s; return status."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait()
+        if not self._log.closed:
+            self._log.close()
+        return self.popen.returncode
