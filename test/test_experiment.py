@@ -125,11 +125,7 @@ def test_worker_processes_give_the_in_process_numbers(iterations_bench, tmp_path
             assert a['evaluations'] == b['evaluations']
             assert a['fitness'] == pytest.approx(b['fitness'], rel=1e-2)
         else:
-            # the kernel's fitness can differ in the last bit between processes (an open
-            # issue: the parameters found are the same); everything else is exact
-            assert a['fitness'] == pytest.approx(b['fitness'], rel=1e-12)
-            assert {k: v for k, v in a.items() if k != 'fitness'} == \
-                {k: v for k, v in b.items() if k != 'fitness'}
+            assert a == b
 
 
 def test_another_seed_gives_other_numbers(iterations_bench, tmp_path):

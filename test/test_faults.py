@@ -151,7 +151,7 @@ def test_identifier_survives_a_replay_restart_inf_and_lost_states(launcher, ros_
         assert m.stamp_to_ns(estimate.header.stamp) == m.time_to_ns(flight.time[start + 49])
         params, fitness, _ = m.read_parameters(estimate)
         np.testing.assert_array_equal(params, offline.parameters)
-        assert fitness == pytest.approx(offline.fitness, rel=1e-12)  # last bit: open issue
+        assert fitness == offline.fitness
 
 
 # --- bad files into reentry-id identify -----------------------------------------------------

@@ -302,3 +302,29 @@ def test_a_failing_helper_thread_neither_hangs_nor_spoils_the_batch():
     finally:
         numba.set_num_threads(threads)
     np.testing.assert_array_equal(fitness, expected)
+
+
+def test_kernel_compiled_afresh_gives_the_bits_of_the_cached_kernel(tmp_path):
+    """Same seed, same numbers in every process: a process that compiles the kernel itself
+    (empty numba cache) computes the same fitness bits as one that loads it from the cache."""
+    import subprocess
+    import sys
+    script = (
+        'import numpy as np\n'
+        'from reentry_id_ros.core.fitness import WindowFitness\n'
+        'from reentry_id_ros.core.identification import preset_model\n'
+        'from reentry_id_ros.core.simulation import SimulationConfig, simulate_flight\n'
+        "f = simulate_flight(SimulationConfig(wind='normal', duration=1.5, seed=2))\n"
+        'w = WindowFitness(f.states, f.inputs, 0.03, preset_model()[1])\n'
+        'c = f.truth_parameters * (1 + 0.05 * np.random.default_rng(3).standard_normal'
+        '((13, 16)))\n'
+        'print(w(c).tobytes().hex())\n')
+    import os
+    for _ in range(2):   # the first run fills the cache if needed, the second loads it
+        cached = subprocess.run([sys.executable, '-c', script], capture_output=True,
+                                text=True, timeout=600, check=True).stdout
+    fresh = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                           timeout=600, check=True,
+                           env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))).stdout
+    assert len(cached) > 100
+    assert fresh == cached

@@ -88,7 +88,7 @@ def test_bad_messages_are_counted_logged_once_and_windows_skip_gaps(launcher, ro
     params, fitness, _ = m.read_parameters(estimates[1])
     assert m.stamp_to_ns(estimates[1].header.stamp) == m.time_to_ns(flight.time[start + 49])
     np.testing.assert_array_equal(params, offline.parameters)
-    assert fitness == pytest.approx(offline.fitness, rel=1e-12)  # last bit: open issue
+    assert fitness == offline.fitness
 
 
 def test_a_full_backlog_drops_the_oldest_waiting_window(launcher, ros_context):

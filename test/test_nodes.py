@@ -115,7 +115,7 @@ def test_online_estimates_equal_offline_identification(flight):
     for end, estimate in offline.items():
         params, fitness, std = online[end]
         np.testing.assert_array_equal(params, estimate.parameters)
-        assert fitness == pytest.approx(estimate.fitness, rel=1e-12)  # last bit: open issue
+        assert fitness == estimate.fitness
         # Cramer-Rao bounds go through LAPACK's SVD, which may round differently in another
         # process; they are uncertainties, equal to 1e-6
         np.testing.assert_allclose(std, estimate.standard_errors, rtol=1e-6)
@@ -140,4 +140,4 @@ def test_replay_into_identifier_equals_offline(flight):
     for end, estimate in offline.items():
         params, fitness, _ = replayed[end]
         np.testing.assert_array_equal(params, estimate.parameters)
-        assert fitness == pytest.approx(estimate.fitness, rel=1e-12)  # last bit: open issue
+        assert fitness == estimate.fitness

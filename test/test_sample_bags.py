@@ -34,4 +34,4 @@ def test_sample_bag_holds_a_whole_flight_and_its_estimates(wind):
     for online, offline in zip(estimates, first_two):
         params, fitness, _ = m.read_parameters(online)
         np.testing.assert_array_equal(params, offline.parameters)
-        assert fitness == pytest.approx(offline.fitness, rel=1e-12)   # last bit: open issue
+        assert fitness == offline.fitness

@@ -47,11 +47,13 @@ MODEL_REDUCED = 0
 MODEL_FULL = 1
 MODELS = {'reduced': MODEL_REDUCED, 'full': MODEL_FULL}
 
-#: Fast-math flags of the batched kernel: FMA contraction, reciprocal division and no signed
-#: zeros.  Not nnan/ninf, so non-finite checks keep working; not reassoc, which would undo the
-#: Cody-Waite reductions of :func:`~.dynamics.sin_cos` and :func:`~.vehicle.exponential`; not
-#: afn (no approximate square roots).
-KERNEL_FASTMATH = frozenset({'nsz', 'arcp', 'contract'})
+#: Fast-math flags of the batched kernel: only no-signed-zeros.  Not contract (FMA fusion): LLVM
+#: fuses differently when numba compiles the kernel in the process than when it loads it from
+#: its cache, so the last bit of a fitness -- and with it LFPIO's path -- depended on which
+#: process compiled first; without it every process computes the same IEEE operations.  Not
+#: nnan/ninf, so non-finite checks keep working; not reassoc, which would undo the Cody-Waite
+#: reductions of :func:`~.dynamics.sin_cos` and :func:`~.vehicle.exponential`; not arcp or afn.
+KERNEL_FASTMATH = frozenset({'nsz'})
 _FAST = set(KERNEL_FASTMATH)
 _NO_WIND = np.zeros(N_WIND_INPUTS)
 _LARGEST = 1.7976931348623157e308  # |x| <= _LARGEST is false exactly for inf and NaN
