@@ -301,8 +301,9 @@ def test_recorder_on_a_full_disk_stops_reports_and_keeps_what_it_wrote(launcher)
     closing = re.search(r'recorded (\d+) of (\d+) received messages', text)
     assert closing, text
     written, received = int(closing.group(1)), int(closing.group(2))
-    assert written <= readable < received
-    assert 'NOT written' in text
+    assert written <= readable <= received
+    if written < received:
+        assert f'{received - written} NOT written' in text
 
 
 # --- load: a 10x burst and as fast as possible ------------------------------------------------

@@ -305,8 +305,11 @@ def test_a_failing_helper_thread_neither_hangs_nor_spoils_the_batch():
 
 
 def test_kernel_compiled_afresh_gives_the_bits_of_the_cached_kernel(tmp_path):
-    """Same seed, same numbers in every process: a process that compiles the kernel itself
-    (empty numba cache) computes the same fitness bits as one that loads it from the cache."""
+    """Give the same fitness bits whether the kernel was compiled afresh or loaded from cache.
+
+    Same seed, same numbers in every process: a process that compiles the kernel itself (empty
+    numba cache) computes what one that loads it from the cache computes.
+    """
     import subprocess
     import sys
     script = (
