@@ -112,6 +112,34 @@ def ros_context(launcher, monkeypatch):
         rclpy.try_shutdown(context=context)
 
 
+@contextlib.contextmanager
+def telemetry_source(context, name='telemetry_source'):
+    """Yield (node, publishers, statuses, estimates) of a test node feeding the identifier.
+
+    ``publishers`` maps the states and controls topics to their publishers (contract QoS);
+    the identifier's status and estimates are appended to the two lists while the node is
+    spun.  Returns once the identifier has subscribed to both topics; destroys the node.
+    """
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from reentry_id_ros import messages as m
+    node = rclpy.create_node(name, context=context)
+    statuses, estimates = [], []
+    try:
+        publishers = {topic: node.create_publisher(JointState, topic, m.qos_profile(topic))
+                      for topic in (m.STATES_TOPIC, m.CONTROLS_TOPIC)}
+        node.create_subscription(DiagnosticArray, m.STATUS_TOPIC, statuses.append,
+                                 m.qos_profile(m.STATUS_TOPIC))
+        node.create_subscription(JointState, m.ESTIMATED_PARAMETERS_TOPIC, estimates.append,
+                                 m.qos_profile(m.ESTIMATED_PARAMETERS_TOPIC))
+        assert spin_until(node, lambda: all(p.get_subscription_count() for p in
+                                            publishers.values()), 30)
+        yield node, publishers, statuses, estimates
+    finally:
+        node.destroy_node()
+
+
 def spin_until(node, condition, timeout):
     """Spin ``node`` until ``condition()`` is true; return whether it became true."""
     from rclpy.executors import SingleThreadedExecutor

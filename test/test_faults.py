@@ -17,14 +17,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from conftest import spin_until
+from conftest import spin_until, telemetry_source
 from reentry_id_ros import messages as m
 from reentry_id_ros.core.identification import identify_window, window_seed
 from reentry_id_ros.core.simulation import SimulationConfig, simulate_flight
@@ -87,23 +86,13 @@ EXTRA_CONTROL = 30        # a second control at this stamp carries -inf: rejecte
 @pytest.mark.ros
 def test_identifier_survives_a_replay_restart_inf_and_lost_states(launcher, ros_context,
                                                                   flight):
-    import rclpy
     from rclpy.duration import Duration
     settings_ = dict(algorithm='lfpio', population=10, iterations=3)
     identifier = launcher.start('identifier', seed=SEED, max_windows=4, warm_up=False,
                                 max_backlog=10, **settings_)
     identifier.wait_for_log('identifying windows')
-    node = rclpy.create_node('faulty_source', context=ros_context)
-    statuses, estimates = [], []
-    try:
-        publishers = {topic: node.create_publisher(JointState, topic, m.qos_profile(topic))
-                      for topic in (m.STATES_TOPIC, m.CONTROLS_TOPIC)}
-        node.create_subscription(DiagnosticArray, m.STATUS_TOPIC, statuses.append,
-                                 m.qos_profile(m.STATUS_TOPIC))
-        node.create_subscription(JointState, m.ESTIMATED_PARAMETERS_TOPIC, estimates.append,
-                                 m.qos_profile(m.ESTIMATED_PARAMETERS_TOPIC))
-        assert spin_until(node, lambda: all(p.get_subscription_count() for p in
-                                            publishers.values()), 30)
+    with telemetry_source(ros_context, 'faulty_source') as source:
+        node, publishers, statuses, estimates = source
         # Everything in one burst, no pacing: ~250 samples in far less than their 7.5 s.
         sequence = list(range(RESTART_AT)) + list(range(flight.n_samples))
         for i, k in enumerate(sequence):
@@ -127,8 +116,6 @@ def test_identifier_survives_a_replay_restart_inf_and_lost_states(launcher, ros_
                 publishers[m.CONTROLS_TOPIC].publish(bad)
         assert spin_until(node, lambda: len(statuses) == 4 and len(estimates) == 4, 60), \
             identifier.log()
-    finally:
-        node.destroy_node()
     assert identifier.wait(10) == 0, identifier.log()
     # First pass: run 0..19 (discarded), gap at 20 (inf state; control 20 unpaired), run
     # 21..89 gives window 21..70 (19 left over), gap at 90 (lost state; control 90

@@ -1,10 +1,8 @@
 """The identifier keeps going through bad messages, counts them per kind and logs each once."""
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from sensor_msgs.msg import JointState
 
-from conftest import spin_until
+from conftest import spin_until, telemetry_source
 from reentry_id_ros import messages as m
 from reentry_id_ros.core.identification import identify_window, window_seed
 from reentry_id_ros.core.simulation import SimulationConfig, simulate_flight
@@ -38,22 +36,12 @@ def bad_messages(flight):
 
 
 def test_bad_messages_are_counted_logged_once_and_windows_skip_gaps(launcher, ros_context):
-    import rclpy
     flight = simulate_flight(SimulationConfig(wind='none', seed=SEED, duration=4.5))
     identifier = launcher.start('identifier', seed=SEED, max_windows=2, warm_up=False,
                                 **SETTINGS)
     identifier.wait_for_log('identifying windows')
-    node = rclpy.create_node('telemetry_source', context=ros_context)
-    statuses, estimates = [], []
-    try:
-        publishers = {topic: node.create_publisher(JointState, topic, m.qos_profile(topic))
-                      for topic in (m.STATES_TOPIC, m.CONTROLS_TOPIC)}
-        node.create_subscription(DiagnosticArray, m.STATUS_TOPIC, statuses.append,
-                                 m.qos_profile(m.STATUS_TOPIC))
-        node.create_subscription(JointState, m.ESTIMATED_PARAMETERS_TOPIC, estimates.append,
-                                 m.qos_profile(m.ESTIMATED_PARAMETERS_TOPIC))
-        assert spin_until(node, lambda: all(p.get_subscription_count() for p in
-                                            publishers.values()), 30)
+    with telemetry_source(ros_context, 'telemetry_source') as source:
+        node, publishers, statuses, estimates = source
         bad = bad_messages(flight)
         for k in range(flight.n_samples):
             publishers[m.STATES_TOPIC].publish(m.states_msg(flight.time[k], flight.states[k]))
@@ -65,8 +53,6 @@ def test_bad_messages_are_counted_logged_once_and_windows_skip_gaps(launcher, ro
                     publishers[topic].publish(msg)
         assert spin_until(node, lambda: len(statuses) == 2 and len(estimates) == 2, 60), \
             identifier.log()
-    finally:
-        node.destroy_node()
     assert identifier.wait(10) == 0
     status = m.status_fields(statuses[-1])
     expected = {'rejected_length_mismatch': 1, 'rejected_missing_name': 1,
@@ -92,7 +78,6 @@ def test_bad_messages_are_counted_logged_once_and_windows_skip_gaps(launcher, ro
 
 
 def test_a_full_backlog_drops_the_oldest_waiting_window(launcher, ros_context):
-    import rclpy
     flight = simulate_flight(SimulationConfig(wind='none', seed=SEED, duration=7.47))
     assert flight.n_samples == 250
     # Over 1 s per window: windows 1-4 arrive while window 0 is being identified.
@@ -100,15 +85,8 @@ def test_a_full_backlog_drops_the_oldest_waiting_window(launcher, ros_context):
                                 warm_up=False, algorithm='lfpio', population=10,
                                 iterations=1500)
     identifier.wait_for_log('identifying windows')
-    node = rclpy.create_node('telemetry_source', context=ros_context)
-    statuses = []
-    try:
-        publishers = {topic: node.create_publisher(JointState, topic, m.qos_profile(topic))
-                      for topic in (m.STATES_TOPIC, m.CONTROLS_TOPIC)}
-        node.create_subscription(DiagnosticArray, m.STATUS_TOPIC, statuses.append,
-                                 m.qos_profile(m.STATUS_TOPIC))
-        assert spin_until(node, lambda: all(p.get_subscription_count() for p in
-                                            publishers.values()), 30)
+    with telemetry_source(ros_context, 'telemetry_source') as source:
+        node, publishers, statuses, estimates = source
         for k in range(flight.n_samples):
             publishers[m.STATES_TOPIC].publish(m.states_msg(flight.time[k], flight.states[k]))
             publishers[m.CONTROLS_TOPIC].publish(m.controls_msg(flight.time[k],
@@ -116,8 +94,6 @@ def test_a_full_backlog_drops_the_oldest_waiting_window(launcher, ros_context):
             if k == 49:
                 identifier.wait_for_log('identifying window 0 ')
         assert spin_until(node, lambda: len(statuses) == 2, 60), identifier.log()
-    finally:
-        node.destroy_node()
     assert identifier.wait(10) == 0
     fields = [m.status_fields(s) for s in statuses]
     assert [int(f['window']) for f in fields] == [0, 4]
