@@ -13,12 +13,17 @@ batch; the optimiser path before issue 11); then the same optimisation on the fi
 a batched fitness that loops over the candidates calling the plain
 :func:`~reentry_id_ros.core.integration.reference_window` (about 10 s per window).  Prints
 median, min and max wall time per window (and the process CPU time, a steadier figure on a shared
-machine), the candidates actually simulated, and the ratios.
+machine), the candidates actually simulated, and the ratios.  Between the two, alternating fresh
+processes with numba's default code generation and with this package's preference for 512-bit
+vectors (:mod:`~reentry_id_ros.core.codegen`; ``--vector-width-rounds``, default 2), with their
+ratio and whether their best fitnesses are the same bits.
 
 Run from the repository root: ``.venv/bin/python benchmarks/identification_benchmark.py``.
 """
 import argparse
+import json
 import os
+import subprocess
 import sys
 import time
 
@@ -28,6 +33,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
+from reentry_id_ros.core import codegen  # noqa: E402
 from reentry_id_ros.core.fitness import WindowFitness  # noqa: E402
 from reentry_id_ros.core.identification import (  # noqa: E402
     identify_window, preset_model)
@@ -112,6 +118,60 @@ def timed_lfpio(fitness_class, times, states, inputs, seed, wall, cpu):
     return result, fitness
 
 
+def compiled_lfpio_run(windows):
+    """Time LFPIO with the compiled kernel on ``windows``; return walls, CPUs, best (hex).
+
+    The first window only loads (or compiles) the kernel and is left out.
+    """
+    wall, cpu, best = [], [], []
+    for times, states, inputs in windows:
+        result, _ = timed_lfpio(WindowFitness, times, states, inputs,
+                                window_seed(SEED, times[0]), wall, cpu)
+        best.append(float(result.best_fitness).hex())
+    return {'wall': wall[1:], 'cpu': cpu[1:], 'best': best}
+
+
+def vector_width_rounds(rounds, n_windows):
+    """Alternate fresh processes with and without the 512-bit preference; print the figures.
+
+    The code generator is configured once per process (:mod:`~reentry_id_ros.core.codegen`), so
+    each side runs in its own process, in turns (ABBA...) so both see the same machine load.
+    Setting ``NUMBA_CPU_FEATURES`` to the host's features, as numba detects them, gives numba's
+    default code generation.
+    """
+    from numba.core.codegen import get_host_cpu_features
+    sides = {'full width (this package)': {},
+             "numba's default width": {'NUMBA_CPU_FEATURES': get_host_cpu_features()}}
+    runs = {label: {'wall': [], 'cpu': [], 'best': None} for label in sides}
+    print(f'vector width, {rounds} alternating rounds of {n_windows} windows (a fresh process '
+          f'each; the first window, which loads the kernel, left out):')
+    for r in range(rounds):
+        order = list(sides) if r % 2 == 0 else list(sides)[::-1]
+        for label in order:
+            environment = dict(os.environ, **sides[label])
+            output = subprocess.run(
+                [sys.executable, os.path.abspath(__file__), '--windows', str(n_windows),
+                 '--compiled-only'], env=environment, capture_output=True, text=True,
+                check=True).stdout
+            run = json.loads(output.strip().splitlines()[-1])
+            runs[label]['wall'] += run['wall']
+            runs[label]['cpu'] += run['cpu']
+            runs[label]['best'] = runs[label]['best'] or run['best']
+            if run['best'] != runs[label]['best']:
+                raise SystemExit(f'{label}: best fitness differs between rounds')
+            print(f'  round {r} {label:27s} median {np.median(run["wall"]):.4f} s, CPU '
+                  f'{np.median(run["cpu"]):.4f} s (full width: {run["full_width"]}; load '
+                  f'average {os.getloadavg()[0]:.2f})')
+    medians = {label: np.median(runs[label]['wall']) for label in sides}
+    for label in sides:
+        print(summary(label, runs[label]['wall']))
+        print(summary('  CPU time of the process', runs[label]['cpu']))
+    wide, default = medians.values()
+    same = runs[list(sides)[0]]['best'] == runs[list(sides)[1]]['best']
+    print(f"ratio of medians numba's default / full width: {default / wide:.3f} x; "
+          f"best fitness bit-identical: {same}")
+
+
 def summary(label, times):
     """One line: median, min and max of ``times`` (s)."""
     times = np.asarray(times)
@@ -126,15 +186,27 @@ def main(argv=None):
                         help='windows identified with the compiled kernel (default 8)')
     parser.add_argument('--reference-windows', type=int, default=5,
                         help='windows identified with the reference kernel (default 5; 0 skips)')
+    parser.add_argument('--vector-width-rounds', type=int, default=2,
+                        help='alternating rounds of fresh processes with and without the '
+                             '512-bit vector preference (default 2; 0 skips)')
+    parser.add_argument('--compiled-only', action='store_true',
+                        help='time only the compiled kernel and print JSON (one side of a '
+                             'vector-width round)')
     args = parser.parse_args(argv)
-    if args.windows < 1 or args.reference_windows < 0:
-        parser.error('--windows must be >= 1 and --reference-windows >= 0')
+    if args.windows < 1 or args.reference_windows < 0 or args.vector_width_rounds < 0:
+        parser.error('--windows must be >= 1, --reference-windows and --vector-width-rounds '
+                     '>= 0')
+    if args.compiled_only:
+        run = compiled_lfpio_run(flight_windows(args.windows + 1))
+        print(json.dumps(dict(run, full_width=codegen.FULL_WIDTH_VECTORS)))
+        return
 
     windows = flight_windows(max(args.windows, args.reference_windows))
     expected = lfpio_evaluations(POPULATION, ITERATIONS, N_PARAMETERS)
     print(f'LFPIO N_p={POPULATION} N_cm={ITERATIONS} D_s={N_PARAMETERS}: {expected} evaluations '
-          f'per window; numba {numba.__version__}, {numba.get_num_threads()} thread(s); '
-          f'load average {os.getloadavg()[0]:.2f}')
+          f'per window; numba {numba.__version__}, {numba.get_num_threads()} thread(s), 512-bit '
+          f'vectors preferred: {codegen.FULL_WIDTH_VECTORS}; load average '
+          f'{os.getloadavg()[0]:.2f}')
     # compile (or load) the kernel before timing
     times, states, inputs = windows[0]
     WindowFitness(states, inputs, sample_spacing(times), preset_model()[1])(
@@ -173,6 +245,8 @@ def main(argv=None):
     print(f'candidates simulated per window: median {np.median(simulated):.0f} of {expected} '
           f'({np.median(simulated) / expected:.1%}); identical best fitness in every window')
 
+    if args.vector_width_rounds:
+        vector_width_rounds(args.vector_width_rounds, args.windows)
     if args.reference_windows == 0:
         return
     reference_times = []

@@ -85,3 +85,30 @@ def test_core_and_processes_import_no_ros(name):
                  or m.startswith(('reentry_id_ros.nodes', 'reentry_id_ros.messages',
                                   'reentry_id_ros.io')))
     assert not ros, f'{name} imports {ros}'
+
+
+COMPILERS = ('njit', 'jit', 'intrinsic', 'vectorize', 'guvectorize', 'cfunc', 'overload')
+
+
+def numba_compilers_used(path):
+    """Return the numba decorators ``path`` takes from numba itself (not from core/codegen)."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if (isinstance(node, ast.ImportFrom) and not node.level
+                and (node.module or '').split('.')[0] == 'numba'):
+            found += [alias.name for alias in node.names if alias.name in COMPILERS]
+        elif (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+              and node.value.id == 'numba' and node.attr in COMPILERS):
+            found.append(f'numba.{node.attr}')
+    return found
+
+
+def test_every_kernel_is_declared_through_codegen(tmp_path):
+    # core/codegen.py configures numba's code generator before the first kernel is compiled
+    offenders = {name: numba_compilers_used(path) for name, path in MODULES.items()
+                 if name != 'reentry_id_ros.core.codegen'}
+    assert {name: used for name, used in offenders.items() if used} == {}
+    assert 'reentry_id_ros.core.codegen' in GRAPH['reentry_id_ros.core.integration']
+    example = tmp_path / 'example.py'
+    example.write_text('import numba\nfrom numba.extending import intrinsic\nnumba.njit(f)\n')
+    assert numba_compilers_used(example) == ['intrinsic', 'numba.njit']

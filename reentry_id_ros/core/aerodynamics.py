@@ -16,8 +16,8 @@ Elevons: right = delta_e + delta_a, left = delta_e - delta_a; the left elevon en
 coefficients with the opposite sign, so positive aileron gives positive rolling moment.
 """
 import numpy as np
-from numba import njit
 
+from .codegen import njit
 from .parameters import N_PARAMETERS
 
 #: Rows of the coefficient matrix K and of every coefficient vector.

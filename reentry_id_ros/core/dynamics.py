@@ -26,8 +26,8 @@ flat-earth rows are used (see docs/model.md).
 import math
 
 import numpy as np
-from numba import njit
 
+from .codegen import njit
 from .vehicle import CHORD, G0, horner, I_XX, I_YY, I_ZZ, MASS, S_REF, SPAN, X_CG, density, \
     speed_of_sound
 

@@ -28,10 +28,10 @@ import time
 
 import numba
 import numpy as np
-from numba import njit
 
 from .aerodynamics import _SLOT_COLS, _SLOT_ROWS, coefficient_matrix, full_coefficients, \
     linear_coefficients, N_COEFFICIENTS, N_FEATURES
+from .codegen import njit
 from .dynamics import aerodynamic_features, derivative_terms, feature_terms, N_WIND_INPUTS, \
     state_derivative
 from .parameters import N_PARAMETERS

@@ -13,7 +13,8 @@ import threading
 import numpy as np
 from llvmlite import ir
 from numba.core import cgutils, types
-from numba.extending import intrinsic
+
+from .codegen import intrinsic
 
 #: Idle reads of the control word (each followed by a sched_yield, ~0.2 us on an idle core)
 #: after which a helper goes to sleep: about a millisecond.

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
-from numba import njit
+
+from ..codegen import njit
 
 #: Candidates (N, D) -> fitness (N,), lower is better.
 BatchFitness = Callable[[np.ndarray], np.ndarray]

@@ -21,10 +21,10 @@ import math
 
 import numba
 import numpy as np
-from numba import njit
 
 from .base import _rows_to_evaluate, _store_evaluated
 from .. import integration
+from ..codegen import njit
 from ..integration import _CONTROL_SIZE, _KIND_FITNESS, _publish, _TABLE_SIZE, _take_chunks, \
     _wait_for_chunks, _WAIT_SPINS, _wait_for_helpers, LANES
 from ..threads import yield_processor
