@@ -20,6 +20,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
+from reentry_id_ros.core import codegen  # noqa: E402
 from reentry_id_ros.core.fitness import WindowFitness  # noqa: E402
 from reentry_id_ros.core.identification import preset_model  # noqa: E402
 from reentry_id_ros.core.integration import batch_fitness, reference_window  # noqa: E402
@@ -99,7 +100,8 @@ def main(argv=None):
     threads = [t for t in (1, 2) if t <= max_threads]
     kernel_call(window, sets[50]['near-reference'])  # compile or load the kernel
     print(f'numba {numba.__version__}, NUMBA_NUM_THREADS={max_threads}, window {WINDOW} samples, '
-          f'load average {os.getloadavg()[0]:.2f} (other processes share the cores)')
+          f'512-bit vectors preferred: {codegen.FULL_WIDTH_VECTORS}, load average '
+          f'{os.getloadavg()[0]:.2f} (other processes share the cores)')
     for kind in ('near-reference', 'random in box'):
         print(f'  {kind:15s}: {100 * frozen_fraction(window, sets[1000][kind]):5.1f} % of '
               'candidates leave the envelope (frozen) within the window')
