@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 from reentry_id_ros import messages as m
 from reentry_id_ros.io import bag, serialization
 from reentry_id_ros.io import folder as bag_folder, metadata as bag_metadata
+from reentry_id_ros.io import recover as bag_recover
 from reentry_id_ros.io.recover import recover
 from strict_reader import decode_bag, metadata_of
 from test_bag import chunk_message_counts, make_flight
@@ -208,3 +209,30 @@ def test_recover_a_folder_gives_a_folder_in_log_time_order(tmp_path):
     assert [ns for _, ns, _ in strict] == sorted(ns for _, ns, _ in kept)
     with pytest.raises(bag.BagError, match='exists'):
         recover(folder, out)
+
+
+def test_recover_sorts_a_long_recording_in_runs_on_disk_with_the_same_bytes(
+        tmp_path, monkeypatch):
+    folder, _ = make_folder(tmp_path, files=3, n=120)
+    # out of order: file 0 after file 2 in log time, so the runs must be merged
+    shutil.move(bag_folder.bag_file_path(folder, 0), tmp_path / 'x')
+    shutil.move(bag_folder.bag_file_path(folder, 2), bag_folder.bag_file_path(folder, 0))
+    shutil.move(tmp_path / 'x', bag_folder.bag_file_path(folder, 2))
+    in_memory = recover(folder, tmp_path / 'memory' / 'fixed')
+    spilled = []
+    spill = bag_recover._LogTimeSort._spill
+
+    def counted_spill(self):
+        spilled.append(len(self.run))
+        spill(self)
+
+    monkeypatch.setattr(bag_recover._LogTimeSort, '_spill', counted_spill)
+    on_disk = recover(folder, tmp_path / 'disk' / 'fixed', run_bytes=3000)
+    assert len(spilled) >= 5 and sum(spilled) < on_disk.messages   # several runs, one in memory
+    assert on_disk.messages == in_memory.messages and on_disk.reordered and in_memory.reordered
+    for name in ('fixed_0.mcap', 'metadata.yaml'):
+        assert ((tmp_path / 'disk' / 'fixed' / name).read_bytes()
+                == (tmp_path / 'memory' / 'fixed' / name).read_bytes())
+    assert sorted(p.name for p in (tmp_path / 'disk').iterdir()) == ['fixed']  # runs removed
+    strict = decode_bag(tmp_path / 'disk' / 'fixed')
+    assert [ns for _, ns, _ in strict] == sorted(ns for _, ns, _ in strict)

@@ -8,11 +8,16 @@ every complete message -- every message of every complete chunk -- and writes th
 log-time order (ties keep file order) to a new file with summary, indexes and footer. A bag
 folder becomes a folder ``FIXED/FIXED_0.mcap`` with its ``metadata.yaml``; a single file
 becomes a single file. Schemas, channel QoS metadata and metadata records are copied.
-The messages are held in memory to be sorted (a 15 s recording is ~1 MB; a recording of hours
-would need an external sort).
+Sorting is an external merge sort: up to ``run_bytes`` of messages (64 MiB by default) are
+sorted in memory; a longer recording is spilled in sorted runs to a temporary folder beside
+``output`` and merged from there, so the memory used does not grow with the recording (a 15 s
+recording is ~1 MB, one run).
 """
 from dataclasses import dataclass, field
+import heapq
 from pathlib import Path
+import pickle
+import tempfile
 
 from reentry_id_ros.io.bag import BagError, BagReader, BagWriter
 from reentry_id_ros.io.folder import bag_file_path
@@ -48,41 +53,96 @@ class RecoverReport:
         return lines
 
 
-def recover(source, output, chunk_size=None):
+#: Bytes of messages sorted in memory before a sorted run is spilled to a temporary file.
+RUN_BYTES = 64 * 1024 * 1024
+
+
+class _LogTimeSort:
+    """External merge sort of (log_ns, topic, data) by log time, ties in arrival order."""
+
+    def __init__(self, directory, run_bytes):
+        self.directory = directory
+        self.run_bytes = run_bytes
+        self.run, self.held = [], 0
+        self.run_paths = []
+        self.count = 0
+        self.reordered = False      # some message's log time is below the one before it
+        self._last_ns = None
+
+    def add(self, log_ns, topic, data):
+        """Take one message (``data`` is copied)."""
+        self.reordered |= self._last_ns is not None and log_ns < self._last_ns
+        self._last_ns = log_ns
+        self.run.append((log_ns, self.count, topic, bytes(data)))
+        self.count += 1
+        self.held += len(data) + 100
+        if self.held >= self.run_bytes:
+            self._spill()
+
+    def _spill(self):
+        path = Path(self.directory) / f'run_{len(self.run_paths)}.pickle'
+        with open(path, 'wb') as f:
+            for item in sorted(self.run):
+                pickle.dump(item, f, protocol=pickle.HIGHEST_PROTOCOL)
+        self.run_paths.append(path)
+        self.run, self.held = [], 0
+
+    @staticmethod
+    def _read_run(path):
+        with open(path, 'rb') as f:
+            while True:
+                try:
+                    yield pickle.load(f)
+                except EOFError:
+                    return
+
+    def ordered(self):
+        """Yield (log_ns, topic, data) of every message taken, in log-time order."""
+        runs = [self._read_run(path) for path in self.run_paths] + [iter(sorted(self.run))]
+        for log_ns, _, topic, data in heapq.merge(*runs):
+            yield log_ns, topic, data
+
+
+def recover(source, output, chunk_size=None, run_bytes=RUN_BYTES):
     """Rewrite the recording ``source`` (file or bag folder) into ``output``; return a report.
 
     ``output`` must not exist. For a folder ``source`` it is created as a bag folder; for a
-    file it is written as one ``.mcap`` file. Raises :class:`~reentry_id_ros.io.bag.BagError`
-    when nothing can be read (missing, empty or not MCAP), or when ``output`` exists.
+    file it is written as one ``.mcap`` file. ``run_bytes`` bounds the messages held in memory
+    (see the module docstring). Raises :class:`~reentry_id_ros.io.bag.BagError` when nothing
+    can be read (missing, empty or not MCAP), or when ``output`` exists.
     """
     source, output = Path(source), Path(output)
     if output.exists():
         raise BagError(f'{output} exists; it is not overwritten')
     reader = BagReader(source, raw=True)
-    messages = [(log_ns, k, topic, data) for k, (topic, _, log_ns, data) in enumerate(reader)]
-    ordered = sorted(messages, key=lambda item: (item[0], item[1]))
-    report = RecoverReport(source=str(source), output=str(output), messages=len(messages),
-                           message_counts=dict(reader.message_counts),
-                           files=len(reader.files), complete=reader.complete,
-                           truncations=list(reader.truncations),
-                           reordered=ordered != messages)
-    folder = source.is_dir()
-    if folder:
-        output.mkdir(parents=True)
-        path = bag_file_path(output, 0)
-    else:
-        path = output
-    options = {} if chunk_size is None else {'chunk_size': chunk_size}
-    with BagWriter(path, **options) as writer:
-        for name, data in reader.metadata.items():
-            if name != 'rosbag2':          # the writer writes its own
-                writer.add_metadata(name, data)
-        for topic, msgtype in reader.channels.items():
-            encoding, definition = reader.schemas.get(msgtype, (None, None))
-            qos = reader.channel_metadata.get(topic, {}).get('offered_qos_profiles')
-            writer.register(topic, msgtype, qos=qos, definition=definition)
-        for log_ns, _, topic, data in ordered:
-            writer.write(topic, log_ns, data)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f'.{output.name}.', dir=output.parent) as runs:
+        messages = _LogTimeSort(runs, run_bytes)
+        for topic, _, log_ns, data in reader:
+            messages.add(log_ns, topic, data)
+        report = RecoverReport(source=str(source), output=str(output),
+                               messages=messages.count,
+                               message_counts=dict(reader.message_counts),
+                               files=len(reader.files), complete=reader.complete,
+                               truncations=list(reader.truncations),
+                               reordered=messages.reordered)
+        folder = source.is_dir()
+        if folder:
+            output.mkdir()
+            path = bag_file_path(output, 0)
+        else:
+            path = output
+        options = {} if chunk_size is None else {'chunk_size': chunk_size}
+        with BagWriter(path, **options) as writer:
+            for name, data in reader.metadata.items():
+                if name != 'rosbag2':          # the writer writes its own
+                    writer.add_metadata(name, data)
+            for topic, msgtype in reader.channels.items():
+                encoding, definition = reader.schemas.get(msgtype, (None, None))
+                qos = reader.channel_metadata.get(topic, {}).get('offered_qos_profiles')
+                writer.register(topic, msgtype, qos=qos, definition=definition)
+            for log_ns, topic, data in messages.ordered():
+                writer.write(topic, log_ns, data)
     if folder:
         write_bag_metadata(output)
     return report
