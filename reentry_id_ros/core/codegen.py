@@ -5,11 +5,11 @@ this module, so numba is configured here before the first kernel is compiled.  O
 AVX-512, LLVM's tuning for most Intel and AMD cores prefers 256-bit vectors; here the batched
 kernel's loop over its 8 lanes (:mod:`.integration`) then runs as two 4-wide iterations, each a
 long chain of dependent operations (Horner polynomials, divisions, square root), so the core
-waits on latencies.  With 512-bit vectors one instruction carries all 8 candidates and the
-halves of a double-pumped unit overlap: LFPIO takes about 20 % less time per window
-(docs/performance.md).  The numbers do not change: the kernels use no reassociating fast-math
-(:data:`~.integration.KERNEL_FASTMATH`), so each lane computes the same IEEE operations
-whatever the vector width (``test/test_optimiser_reference.py`` holds the bits).
+waits on latencies.  With 512-bit vectors one instruction carries all 8 candidates, so both
+halves of a chunk advance through every chain together: LFPIO takes 16-19 % less time per
+window (docs/performance.md).  The numbers do not change: the kernels use no reassociating
+fast-math (:data:`~.integration.KERNEL_FASTMATH`), so each lane computes the same IEEE
+operations whatever the vector width (``test/test_optimiser_reference.py`` holds the bits).
 
 The preference is set only when the user has chosen neither ``NUMBA_CPU_NAME`` nor
 ``NUMBA_CPU_FEATURES`` and numba has not yet built its CPU code generator in this process (it
