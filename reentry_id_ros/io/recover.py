@@ -55,6 +55,8 @@ class RecoverReport:
 
 #: Bytes of messages sorted in memory before a sorted run is spilled to a temporary file.
 RUN_BYTES = 64 * 1024 * 1024
+# Bytes a held message costs beyond its data (its tuple, log time, index and topic reference).
+_ITEM_OVERHEAD = 100
 
 
 class _LogTimeSort:
@@ -75,7 +77,7 @@ class _LogTimeSort:
         self._last_ns = log_ns
         self.run.append((log_ns, self.count, topic, bytes(data)))
         self.count += 1
-        self.held += len(data) + 100
+        self.held += len(data) + _ITEM_OVERHEAD
         if self.held >= self.run_bytes:
             self._spill()
 
