@@ -17,6 +17,9 @@ ROOT = Path(__file__).resolve().parents[1]
 NODES = ('simulator', 'recorder', 'identifier', 'player', 'estimate_listener')
 #: Domains this suite takes (the demo and other runs take 1..100 by default).
 DOMAIN_RANGE = (101, 200)
+#: Deadline for a node to finish its work (a flight, a replay, its windows): a guard against a
+#: hang, not a speed check; generous because the suite must pass with the cores busy.
+WORK_DEADLINE_S = 300
 
 
 def pytest_configure(config):

@@ -6,8 +6,10 @@ default ``--output-dir``, on the caller's ROS_DOMAIN_ID (reserved for the test h
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -37,8 +39,8 @@ def test_demo_runs_from_the_repository_root_with_default_arguments(tmp_path):
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
         result = subprocess.run(
             [str(REENTRY_ID), 'demo', '--windows', '2', '--population', '10', '--iterations',
-             '5', '--rate', '20', '--wind', 'none'], capture_output=True, text=True,
-            timeout=170, cwd=clone, env=env)
+             '5', '--rate', '20', '--wind', 'none', '--timeout', '400'],
+            capture_output=True, text=True, timeout=460, cwd=clone, env=env)
     assert result.returncode == 0, result.stdout + result.stderr
     out = result.stdout
     head = out.splitlines()[:3]
@@ -66,6 +68,50 @@ def test_demo_runs_from_the_repository_root_with_default_arguments(tmp_path):
     strict = decode_bag(bag)
     assert len(strict) == metadata_of(bag)['message_count']
     assert sum(1 for topic, _, _ in strict if topic == '/reentry/estimated_parameters') == 2
+
+
+def _children(pid):
+    return [int(c) for c in Path(f'/proc/{pid}/task/{pid}/children').read_text().split()]
+
+
+def _alive(pid):
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().split()[2] != 'Z'
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='prctl(PR_SET_PDEATHSIG)')
+def test_a_demo_killed_outright_leaves_no_node_running_and_its_bag_readable(tmp_path):
+    # SIGKILL gives the demo no chance to stop its nodes: each node gets SIGTERM from the
+    # kernel when its supervisor dies, and the recorder closes its bag as on Ctrl-C
+    with ros_domain() as (domain, env):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        demo = subprocess.Popen(
+            [str(REENTRY_ID), 'demo', '--windows', '40', '--rate', '1', '--wind', 'none',
+             '--algorithm', 'equation_error', '--output-dir', str(tmp_path), '--name', 'cut'],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        try:
+            recorder_log = tmp_path / 'cut_logs' / 'recorder.log'
+            identifier_log = tmp_path / 'cut_logs' / 'identifier.log'
+            deadline = time.monotonic() + 240
+            while not (identifier_log.is_file() and ']: window 0 ' in identifier_log.read_text()):
+                assert demo.poll() is None and time.monotonic() < deadline
+                time.sleep(0.2)
+            nodes = _children(demo.pid)
+            assert len(nodes) == 3
+        finally:
+            demo.send_signal(signal.SIGKILL)
+            demo.wait(30)
+        deadline = time.monotonic() + 60
+        while any(_alive(pid) for pid in nodes) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not any(_alive(pid) for pid in nodes), recorder_log.read_text()
+    assert re.search(r'recorded (\d+) of \1 received messages \(all written\)',
+                     recorder_log.read_text()), recorder_log.read_text()
+    strict = decode_bag(tmp_path / 'cut')
+    assert len(strict) == metadata_of(tmp_path / 'cut')['message_count']
+    assert sum(1 for topic, _, _ in strict if topic == '/reentry/states') >= 50
 
 
 def test_demo_refuses_a_domain_id_that_is_not_one(tmp_path):

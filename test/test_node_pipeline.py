@@ -4,7 +4,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from conftest import spin_until, telemetry_source
+from conftest import spin_until, telemetry_source, WORK_DEADLINE_S
 from reentry_id_ros.io import messages as m
 from reentry_id_ros.core.estimation.identification import (EstimateFusion, identify_flight,
                                                            identify_window)
@@ -95,7 +95,7 @@ def test_a_sample_bag_replayed_into_the_identifier_equals_offline(launcher):
                                 wait_for_subscribers=1)
     player = launcher.start('player', bag=str(SAMPLE_BAG), rate=0.0, wait_for_subscribers=1,
                             wait_timeout=60.0)
-    assert identifier.wait(120) == 0, identifier.log()
+    assert identifier.wait(WORK_DEADLINE_S) == 0, identifier.log()
     player.stop()
     assert recorder.stop() == 0, recorder.log()
     replayed = {}

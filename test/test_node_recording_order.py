@@ -6,7 +6,7 @@ discovery completes on each side (docs/nodes.md, simulator, "Start").
 """
 import pytest
 
-from conftest import ROOT, ros_domain
+from conftest import ROOT, ros_domain, WORK_DEADLINE_S
 from reentry_id_ros.io import messages as m
 from reentry_id_ros.io.bag import BagReader
 from reentry_id_ros.nodes.processes import NodeProcess
@@ -46,7 +46,7 @@ def test_the_readme_order_records_every_sample_from_the_first(tmp_path):
             _, env = domain.__enter__()
             runs.append((domain, work, start_in_readme_order(env, work)))
         for domain, work, (recorder, identifier, simulator) in runs:
-            assert simulator.wait(90) == 0, simulator.log()
+            assert simulator.wait(WORK_DEADLINE_S) == 0, simulator.log()
             assert recorder.stop() == 0, recorder.log()
             identifier.stop()
     finally:

@@ -14,6 +14,7 @@ from reentry_id_ros.io import messages as m
 from reentry_id_ros.core.estimation.identification import identify_window
 from reentry_id_ros.core.windowing import contiguous_window_starts, window_seed
 from reentry_id_ros.io.bag import BagReader, read_flight
+from conftest import WORK_DEADLINE_S
 from strict_reader import decode_bag
 
 pytestmark = pytest.mark.ros
@@ -61,8 +62,8 @@ def flight(module_launcher):
     simulator = launch.start('simulator', wind='none', seed=SEED, duration=DURATION, rate=0.0,
                              wait_for_subscribers=2, wait_for_wind_subscribers=1,
                              wait_timeout=60.0)
-    assert simulator.wait(90) == 0, simulator.log()
-    assert identifier.wait(90) == 0, identifier.log()
+    assert simulator.wait(WORK_DEADLINE_S) == 0, simulator.log()
+    assert identifier.wait(WORK_DEADLINE_S) == 0, identifier.log()
     assert recorder.stop() == 0, recorder.log()
     published = json.loads(re.search(r'published (\{.*\})', simulator.log()).group(1))
     return dict(bag=launch.work_dir / 'flight', published=published, recorder=recorder,
@@ -133,7 +134,7 @@ def test_replay_into_identifier_equals_offline(flight):
     identifier = launch.start('identifier', **IDENTIFIER)
     player = launch.start('player', bag=str(flight['bag']), rate=0.0, wait_for_subscribers=1,
                           wait_timeout=60.0)
-    assert player.wait(90) == 0, player.log()
+    assert player.wait(WORK_DEADLINE_S) == 0, player.log()
     assert identifier.wait(30) == 0, identifier.log()
     assert recorder.stop() == 0, recorder.log()
     assert re.search(r'played: \d+ messages', player.log())

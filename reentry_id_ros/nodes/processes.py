@@ -2,10 +2,16 @@
 
 One node runs as ``python -m reentry_id_ros.nodes.<node> --ros-args ...`` in its own session
 (a Ctrl-C in the terminal reaches only the supervisor, which stops each node with one SIGINT),
-with its output in a log file.  The caller passes the environment, which must carry the
-project's ROS settings (:func:`ros_environment`: LOCALHOST discovery, its own domain).  The Fast
-DDS profile environment every node applies at start (:func:`use_fastdds_profiles`) is here too.
+with its output in a log file.  On Linux a node also gets SIGTERM when its supervisor dies,
+however it dies (a SIGKILL from a test's timeout included): no node outlives the demo.  SIGTERM
+rather than SIGINT: the kernel may send the signal once per thread of the dying supervisor,
+and a second SIGINT is a forced stop to the recorder (nodes/common.py).
+
+The caller passes the environment, which must carry the project's ROS settings
+(:func:`ros_environment`: LOCALHOST discovery, its own domain).  The Fast DDS profile
+environment every node applies at start (:func:`use_fastdds_profiles`) is here too.
 """
+import ctypes
 import os
 import re
 import signal
@@ -57,6 +63,25 @@ def use_fastdds_profiles(environ=None):
     return environ
 
 
+#: prctl option: the signal the calling process gets when its parent ends (linux/prctl.h).
+_PR_SET_PDEATHSIG = 1
+
+
+def _stop_with_parent(parent):
+    """Return a ``preexec_fn``: SIGTERM to the child when ``parent`` ends (Linux; else None)."""
+    if not sys.platform.startswith('linux'):
+        return None
+
+    def preexec():
+        try:
+            ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        except (OSError, AttributeError):
+            return
+        if os.getppid() != parent:       # the parent ended before the prctl
+            os.kill(os.getpid(), signal.SIGTERM)
+    return preexec
+
+
 class NodeProcess:
     """A node process with its parameters (a dict or a YAML file) and its log in a file."""
 
@@ -80,7 +105,8 @@ class NodeProcess:
         self.started = time.monotonic()
         self.popen = subprocess.Popen(self.command, stdout=self._log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, env=env, cwd=self.work_dir,
-                                      start_new_session=True)
+                                      start_new_session=True,
+                                      preexec_fn=_stop_with_parent(os.getpid()))
 
     def poll(self):
         """Return the exit status, or None while running."""
