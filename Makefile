@@ -26,8 +26,10 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 demo: $(STAMP)
 	$(VENV)/bin/reentry-id demo
 
+# Two workers (the machines have two cores); one test file per worker at a time, so a module's
+# fixtures are computed once.
 test: $(STAMP)
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n 2 --dist loadfile test
 
 bench: $(STAMP)
 	$(VENV)/bin/reentry-id bench --out results
