@@ -214,36 +214,57 @@ def default_engine(windows):
                     f'{LOCAL_CLUSTER_FROM_WINDOWS} on')
 
 
+def study_engine(workers, scheduler=None):
+    """Return the engine of the bench or a study: ``scheduler``'s cluster, else ``workers``'.
+
+    One worker runs in-process (the kernel's threads parallel over candidates); more start a
+    local cluster of that many processes.
+    """
+    if scheduler is not None:
+        return open_engine('dask', scheduler=scheduler)
+    if workers <= 1:
+        return open_engine('serial')
+    return open_engine('dask', workers=workers)
+
+
+def map_tasks(engine, function, tasks, on_outcome):
+    """Map ``function`` over ``tasks`` on ``engine``, ``on_outcome(outcome)`` as each completes.
+
+    Return True if Ctrl-C stopped the map (the tasks not yet finished are cancelled, the
+    outcomes already handed on are kept), else False.
+    """
+    outcomes = engine.map(function, tasks)
+    try:
+        for outcome in outcomes:
+            on_outcome(outcome)
+    except KeyboardInterrupt:
+        outcomes.close()
+        return True
+    return False
+
+
 def run_study_tasks(function, tasks, workers, scheduler=None, desc='study', progress=True):
     """Run ``function`` over ``tasks`` with a progress bar; one task per flight of a study.
 
-    On ``scheduler``'s cluster, in-process for one worker (the kernel's threads parallel over
-    candidates), else on a local cluster of ``workers`` processes.  Return (values, failures
+    On :func:`study_engine` (``workers``, ``scheduler``).  Return (values, failures
     [(task, error text)], interrupted, the engine's description); Ctrl-C stops the map and keeps
     what came back (``interrupted`` True).
     """
     from tqdm import tqdm
-    values, failures, interrupted = [], [], False
+    values, failures = [], []
     bar = tqdm(total=len(tasks), unit='flight', disable=not progress, file=sys.stderr,
                desc=desc)
-    if scheduler is not None:
-        engine = open_engine('dask', scheduler=scheduler)
-    elif workers <= 1:
-        engine = open_engine('serial')
-    else:
-        engine = open_engine('dask', workers=workers)
-    with engine:
-        outcomes = engine.map(function, tasks)
+
+    def collect(outcome):
+        if outcome.error is None:
+            values.append(outcome.value)
+        else:
+            failures.append((tasks[outcome.index], outcome.error))
+        bar.update()
+
+    with study_engine(workers, scheduler) as engine:
         try:
-            for outcome in outcomes:
-                if outcome.error is None:
-                    values.append(outcome.value)
-                else:
-                    failures.append((tasks[outcome.index], outcome.error))
-                bar.update()
-        except KeyboardInterrupt:
-            outcomes.close()
-            interrupted = True
+            interrupted = map_tasks(engine, function, tasks, collect)
         finally:
             bar.close()
         return values, failures, interrupted, engine.describe()

@@ -73,23 +73,14 @@ def run_tasks(tasks, workers, on_record, scheduler=None):
     task the engine lost (a worker that kept dying) gives a failed record. Ctrl-C cancels the
     tasks not yet finished and keeps the records of those that were.
     """
-    from reentry_id_ros.campaign.engine import open_engine
-    if scheduler is not None:
-        engine = open_engine('dask', scheduler=scheduler)
-    elif workers <= 1:
-        engine = open_engine('serial')
-    else:
-        engine = open_engine('dask', workers=workers)
-    with engine:
-        outcomes = engine.map(execute_task, tasks)
-        try:
-            for outcome in outcomes:
-                on_record(outcome.value if outcome.error is None
-                          else _failed(tasks[outcome.index], outcome.error))
-        except KeyboardInterrupt:
-            outcomes.close()
-            return True
-    return False
+    from reentry_id_ros.campaign.engine import map_tasks, study_engine
+
+    def record(outcome):
+        on_record(outcome.value if outcome.error is None
+                  else _failed(tasks[outcome.index], outcome.error))
+
+    with study_engine(workers, scheduler) as engine:
+        return map_tasks(engine, execute_task, tasks, record)
 
 
 def run_bench(settings, progress=True):
