@@ -20,7 +20,7 @@ import itertools
 import json
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -115,17 +115,12 @@ def execute_flight(task):
 
 def run_accuracy_study(settings, progress=True):
     """Run every flight of the study on the engine; return the results dictionary."""
-    from reentry_id_ros.campaign.engine import run_study_tasks
-    started = time.perf_counter()
-    flights, failures, interrupted, engine_line = run_study_tasks(
-        execute_flight, flight_tasks(settings), settings.workers, settings.scheduler,
-        'accuracy study', progress)
-    errors = [{'case': list(task['case']), 'seed': task['seed'], 'error': error}
-              for task, error in failures]
-    flights.sort(key=lambda r: (settings.cases().index(tuple(r['case'])), r['seed']))
-    return {'study': 'accuracy', 'settings': asdict(settings), 'engine': engine_line,
-            'flights': flights, 'errors': errors, 'interrupted': interrupted,
-            'wall_s': time.perf_counter() - started}
+    from reentry_id_ros.experiment.running import run_study
+    results = run_study('accuracy', settings, execute_flight, flight_tasks(settings),
+                        lambda task: {'case': list(task['case']), 'seed': task['seed']},
+                        progress)
+    results['flights'].sort(key=lambda r: (settings.cases().index(tuple(r['case'])), r['seed']))
+    return results
 
 
 def _case_flights(results, case):

@@ -33,7 +33,7 @@ import json
 import os
 import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -171,15 +171,9 @@ def study_tasks(settings):
 
 def run_robustness_study(settings, progress=True):
     """Run every flight on the engine; return the results dictionary."""
-    from reentry_id_ros.campaign.engine import run_study_tasks
-    started = time.perf_counter()
-    flights, failures, interrupted, engine_line = run_study_tasks(
-        execute_flight, study_tasks(settings), settings.workers, settings.scheduler,
-        'robustness study', progress)
-    errors = [{**task, 'error': error} for task, error in failures]
-    return {'study': 'robustness', 'settings': asdict(settings), 'engine': engine_line,
-            'flights': flights, 'errors': errors, 'interrupted': interrupted,
-            'wall_s': time.perf_counter() - started}
+    from reentry_id_ros.experiment.running import run_study
+    return run_study('robustness', settings, execute_flight, study_tasks(settings),
+                     progress=progress)
 
 
 def _within(q, truth):

@@ -1,4 +1,7 @@
-"""Running the bench: one task per method and window, in-process or on a Dask cluster."""
+"""Running the bench (one task per method and window) and the studies (one task per flight).
+
+In-process or on a Dask cluster (:mod:`reentry_id_ros.campaign.engine`).
+"""
 import os
 import platform
 import sys
@@ -81,6 +84,26 @@ def run_tasks(tasks, workers, on_record, scheduler=None):
 
     with study_engine(workers, scheduler) as engine:
         return map_tasks(engine, execute_task, tasks, record)
+
+
+def run_study(study, settings, function, tasks, failed=None, progress=True):
+    """Run a study's flights (``function`` over ``tasks``) on its engine; return its results.
+
+    The engine is the one of ``settings.workers`` and ``settings.scheduler``
+    (:func:`~reentry_id_ros.campaign.engine.run_study_tasks`).  The results dictionary:
+    ``study``, ``settings``, ``engine`` (where it ran), ``flights`` (what ``function`` returned,
+    in completion order), ``errors`` (for each task that failed, ``failed(task)``, by default
+    the task itself, with its ``error``), ``interrupted`` (Ctrl-C) and ``wall_s``.
+    """
+    from reentry_id_ros.campaign.engine import run_study_tasks
+    started = time.perf_counter()
+    flights, failures, interrupted, engine_line = run_study_tasks(
+        function, tasks, settings.workers, settings.scheduler, f'{study} study', progress)
+    errors = [{**(task if failed is None else failed(task)), 'error': error}
+              for task, error in failures]
+    return {'study': study, 'settings': asdict(settings), 'engine': engine_line,
+            'flights': flights, 'errors': errors, 'interrupted': interrupted,
+            'wall_s': time.perf_counter() - started}
 
 
 def run_bench(settings, progress=True):
