@@ -21,82 +21,69 @@ from .codegen import intrinsic
 HELPER_SPINS = 5000
 
 
-def _element_pointer(context, builder, array_type, array_value, index_value, index_type):
-    array = context.make_array(array_type)(context, builder, array_value)
-    position = context.cast(builder, index_value, index_type, types.intp)
-    return cgutils.get_item_pointer(context, builder, array_type, array, [position])
+def _on_element(counters, signature, emit):
+    """Type an intrinsic on the element ``counters[index]`` of an int64 array (None if not one).
+
+    ``signature`` is the intrinsic's; ``emit(builder, pointer, operands)`` writes the operation
+    on the element's pointer, ``operands`` the intrinsic's further arguments as int64, and
+    returns its value (ignored when the intrinsic returns none).  Return (signature, codegen).
+    """
+    if not (isinstance(counters, types.Array) and counters.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array_type, index_type = signature.args[:2]
+        array = context.make_array(array_type)(context, builder, args[0])
+        position = context.cast(builder, args[1], index_type, types.intp)
+        pointer = cgutils.get_item_pointer(context, builder, array_type, array, [position])
+        operands = [context.cast(builder, value, kind, types.int64)
+                    for value, kind in zip(args[2:], signature.args[2:])]
+        value = emit(builder, pointer, operands)
+        return context.get_dummy_value() if signature.return_type == types.none else value
+    return signature, codegen
 
 
-def _int64_array(array):
-    return isinstance(array, types.Array) and array.dtype == types.int64
+def _by_one(operation):
+    """Return the ``emit`` of LLVM's ``atomicrmw operation`` by 1 (the value before)."""
+    def emit(builder, pointer, operands):
+        return builder.atomic_rmw(operation, pointer, ir.Constant(ir.IntType(64), 1), 'seq_cst')
+    return emit
 
 
 @intrinsic
 def atomic_increment(typingctx, counters, index):
     """Atomically add 1 to int64 ``counters[index]``; return the value before."""
-    if not _int64_array(counters):
-        return None
-
-    def codegen(context, builder, signature, args):
-        pointer = _element_pointer(context, builder, signature.args[0], args[0], args[1],
-                                   signature.args[1])
-        return builder.atomic_rmw('add', pointer, ir.Constant(ir.IntType(64), 1), 'seq_cst')
-    return types.int64(counters, index), codegen
+    return _on_element(counters, types.int64(counters, index), _by_one('add'))
 
 
 @intrinsic
 def atomic_decrement(typingctx, counters, index):
     """Atomically subtract 1 from int64 ``counters[index]``; return the value before."""
-    if not _int64_array(counters):
-        return None
-
-    def codegen(context, builder, signature, args):
-        pointer = _element_pointer(context, builder, signature.args[0], args[0], args[1],
-                                   signature.args[1])
-        return builder.atomic_rmw('sub', pointer, ir.Constant(ir.IntType(64), 1), 'seq_cst')
-    return types.int64(counters, index), codegen
+    return _on_element(counters, types.int64(counters, index), _by_one('sub'))
 
 
 @intrinsic
 def atomic_read(typingctx, counters, index):
     """Atomically read int64 ``counters[index]``."""
-    if not _int64_array(counters):
-        return None
-
-    def codegen(context, builder, signature, args):
-        pointer = _element_pointer(context, builder, signature.args[0], args[0], args[1],
-                                   signature.args[1])
-        return builder.load_atomic(pointer, 'seq_cst', 8)
-    return types.int64(counters, index), codegen
+    return _on_element(counters, types.int64(counters, index),
+                       lambda builder, pointer, _: builder.load_atomic(pointer, 'seq_cst', 8))
 
 
 @intrinsic
 def atomic_write(typingctx, counters, index, value):
     """Atomically store int64 ``value`` in ``counters[index]`` (after every earlier store)."""
-    if not _int64_array(counters):
-        return None
-
-    def codegen(context, builder, signature, args):
-        pointer = _element_pointer(context, builder, signature.args[0], args[0], args[1],
-                                   signature.args[1])
-        value = context.cast(builder, args[2], signature.args[2], types.int64)
-        builder.store_atomic(value, pointer, 'seq_cst', 8)
-        return context.get_dummy_value()
-    return types.none(counters, index, value), codegen
+    return _on_element(counters, types.none(counters, index, value),
+                       lambda builder, pointer, operands:
+                       builder.store_atomic(operands[0], pointer, 'seq_cst', 8))
 
 
 @intrinsic
 def atomic_swap_if(typingctx, counters, index, expected, value):
     """Atomically set ``counters[index]`` to ``value`` if it is ``expected``; return success."""
-    if not _int64_array(counters):
-        return None
-
-    def codegen(context, builder, signature, args):
-        pointer = _element_pointer(context, builder, signature.args[0], args[0], args[1],
-                                   signature.args[1])
-        pair = builder.cmpxchg(pointer, args[2], args[3], 'seq_cst', 'seq_cst')
+    def emit(builder, pointer, operands):
+        pair = builder.cmpxchg(pointer, *operands, 'seq_cst', 'seq_cst')
         return builder.extract_value(pair, 1)
-    return types.boolean(counters, index, types.int64, types.int64), codegen
+    return _on_element(counters, types.boolean(counters, index, types.int64, types.int64), emit)
 
 
 @intrinsic
