@@ -191,6 +191,11 @@ class ReentryNode(Node):
         """Return why the ``changed`` values do not fit the others (None if they do)."""
         return None
 
+    @property
+    def exit_status(self):
+        """Return the exit status: the result of ``done`` once it is set, else 0 (stopped)."""
+        return self.done.result() if self.done.done() else EXIT_OK
+
     def current(self, name, changed=None):
         """Return the value of ``name`` from ``changed`` if there, else the declared one."""
         if changed is not None and name in changed:
@@ -254,8 +259,8 @@ def spin_node(node_class, args=None, whole_callbacks=False):
 
     The ros2/demos idiom: spin until the node's ``done`` future completes, a signal
     (KeyboardInterrupt, ExternalShutdownException) ending the spin early; then destroy the node
-    and ``try_shutdown``. The status is the node's ``exit_status`` when it has one, else
-    :data:`EXIT_OK`; :data:`EXIT_CONFIGURATION` when it could not start.
+    and ``try_shutdown``. The status is the node's ``exit_status``
+    (:attr:`ReentryNode.exit_status`); :data:`EXIT_CONFIGURATION` when it could not start.
     """
     node = start_node(node_class, args, whole_callbacks=whole_callbacks)
     if node is None:
@@ -270,7 +275,29 @@ def spin_node(node_class, args=None, whole_callbacks=False):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return getattr(node, 'exit_status', EXIT_OK)
+    return node.exit_status
+
+
+def node_process(node_class, whole_callbacks=False):
+    """Return ``(main, entry_point)`` of the module of ``node_class``, a :class:`ReentryNode`.
+
+    ``main(args=None)`` is the ROS 2 demos' (:func:`spin_node`) and returns the exit status;
+    ``entry_point()`` is the process's (``ros2 run``, ``python -m``): ``main()``, then a quick
+    exit (:func:`run_as_process`).
+    """
+    name = node_class.NODE_NAME
+
+    def main(args=None):
+        return spin_node(node_class, args, whole_callbacks=whole_callbacks)
+
+    def entry_point():
+        run_as_process(main)
+
+    main.__doc__ = (f'Run the {name} node (``ros2 run reentry_id_ros {name}``); '
+                    'return the exit status.')
+    entry_point.__doc__ = (f'Process entry (``ros2 run reentry_id_ros {name}``): ``main()``, '
+                           'then a quick exit.')
+    return main, entry_point
 
 
 _sigints = []

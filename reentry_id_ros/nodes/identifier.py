@@ -42,9 +42,9 @@ from reentry_id_ros.core.model.sensors import sensor_model
 from reentry_id_ros.core.model.telemetry import INPUT_NAMES, STATE_NAMES
 from reentry_id_ros.core.windowing import (CONTROLS, DEFAULT_SAMPLE_PERIOD, STATES, StampPairer,
                                            window_seed, WindowAssembler)
-from reentry_id_ros.nodes.common import (Diagnostics, EXIT_OK, LAST_STATUS_DELIVERY_S,
-                                         level_of, ParameterSpec, ReentryNode, RejectionLog,
-                                         run_as_process, spin_node, StartupError, watch_teardown)
+from reentry_id_ros.nodes.common import (Diagnostics, EXIT_OK, LAST_STATUS_DELIVERY_S, level_of,
+                                         node_process, ParameterSpec, ReentryNode, RejectionLog,
+                                         StartupError, watch_teardown)
 from reentry_id_ros.nodes.pacing import wait_for_subscribers
 
 NODE_NAME = 'identifier'
@@ -583,15 +583,7 @@ class IdentifierNode(ReentryNode, name=NODE_NAME, specs=SPECS):
             f'{rejected or "none"}, gaps {self.assembler.counts["gaps"]}')
 
 
-def main(args=None):
-    """Run the identifier node (``ros2 run reentry_id_ros identifier``); return the exit status."""
-    return spin_node(IdentifierNode, args)
-
-
-def entry_point():
-    """Process entry (``ros2 run reentry_id_ros identifier``): ``main()``, then a quick exit."""
-    run_as_process(main)
-
+main, entry_point = node_process(IdentifierNode)
 
 if __name__ == '__main__':
     entry_point()

@@ -33,9 +33,9 @@ from reentry_id_ros.io import messages
 from reentry_id_ros.core.model.telemetry import NS_PER_S
 from reentry_id_ros.core.windowing import DEFAULT_SAMPLE_PERIOD, WindowAssembler
 from reentry_id_ros.io.bag import BagError, BagReader, BagTypeMismatch
-from reentry_id_ros.nodes.common import (EXIT_CONFIGURATION, EXIT_FAILURE, EXIT_OK, ParameterSpec,
-                                         ReentryNode, run_as_process, spin_node, StartupError,
-                                         steady_clock, topic_list_check, watch_teardown)
+from reentry_id_ros.nodes.common import (EXIT_CONFIGURATION, EXIT_FAILURE, EXIT_OK, node_process,
+                                         ParameterSpec, ReentryNode, StartupError, steady_clock,
+                                         topic_list_check, watch_teardown)
 from reentry_id_ros.nodes.pacing import FlowControl, SubscriberWait
 
 NODE_NAME = 'player'
@@ -313,21 +313,8 @@ class PlayerNode(ReentryNode, name=NODE_NAME, specs=SPECS):
         if stopped:     # logged once the node is gone: the shut-down context has no /rosout
             self._report('stopped at shutdown')
 
-    @property
-    def exit_status(self):
-        """Return the exit status: the playing's when it is over, else 0 (stopped)."""
-        return self.done.result() if self.done.done() else EXIT_OK
 
-
-def main(args=None):
-    """Run the player node (``ros2 run reentry_id_ros player``); return the exit status."""
-    return spin_node(PlayerNode, args)
-
-
-def entry_point():
-    """Process entry (``ros2 run reentry_id_ros player``): ``main()``, then a quick exit."""
-    run_as_process(main)
-
+main, entry_point = node_process(PlayerNode)
 
 if __name__ == '__main__':
     entry_point()

@@ -33,10 +33,9 @@ from reentry_id_ros.io.bag import BagError, BagWriter
 from reentry_id_ros.io.folder import bag_file_path
 from reentry_id_ros.io.metadata import write_bag_metadata
 from reentry_id_ros.nodes.common import (Diagnostics, EXIT_FAILURE, EXIT_OK,
-                                         LAST_STATUS_DELIVERY_S, level_of, ParameterSpec,
-                                         ReentryNode, RejectionLog, run_as_process, spin_node,
-                                         StartupError, steady_clock, topic_list_check,
-                                         watch_teardown)
+                                         LAST_STATUS_DELIVERY_S, level_of, node_process,
+                                         ParameterSpec, ReentryNode, RejectionLog, StartupError,
+                                         steady_clock, topic_list_check, watch_teardown)
 
 NODE_NAME = 'recorder'
 #: Recorded unless ``topics`` says otherwise (/clock is not: it repeats the stamps).
@@ -360,20 +359,12 @@ class RecorderNode(ReentryNode, name=NODE_NAME, specs=SPECS):
         return EXIT_FAILURE if self._failed is not None else EXIT_OK
 
 
-def main(args=None):
-    """Run the recorder node (``ros2 run reentry_id_ros recorder``); return the exit status."""
-    # A KeyboardInterrupt (rclpy's SIGINT handling chains to Python's) cut a callback short:
-    # measured, SIGINT mid-stream (simulator at rate 0) lost the message being written in 2 of
-    # 30 stops, and one landing in the MCAP writer's chunk finalisation loses or damages the
-    # chunk (297 of 400 interrupted BagWriter loops). So the first SIGINT does not raise here;
-    # it stops the spin between callbacks, as SIGTERM does.
-    return spin_node(RecorderNode, args, whole_callbacks=True)
-
-
-def entry_point():
-    """Process entry (``ros2 run reentry_id_ros recorder``): ``main()``, then a quick exit."""
-    run_as_process(main)
-
+# A KeyboardInterrupt (rclpy's SIGINT handling chains to Python's) cut a callback short:
+# measured, SIGINT mid-stream (simulator at rate 0) lost the message being written in 2 of
+# 30 stops, and one landing in the MCAP writer's chunk finalisation loses or damages the
+# chunk (297 of 400 interrupted BagWriter loops). So the first SIGINT does not raise here;
+# it stops the spin between callbacks, as SIGTERM does.
+main, entry_point = node_process(RecorderNode, whole_callbacks=True)
 
 if __name__ == '__main__':
     entry_point()

@@ -29,9 +29,9 @@ from reentry_id_ros.core.simulation.integration import MODELS
 from reentry_id_ros.core.simulation.flight import FlightSimulator, SimulationConfig
 from reentry_id_ros.core.model.wind import WIND_LEVELS
 from reentry_id_ros.nodes.common import (Diagnostics, EXIT_FAILURE, EXIT_OK,
-                                         LAST_STATUS_DELIVERY_S, level_of, ParameterSpec,
-                                         ReentryNode, run_as_process, spin_node, StartupError,
-                                         steady_clock, watch_teardown)
+                                         LAST_STATUS_DELIVERY_S, level_of, node_process,
+                                         ParameterSpec, ReentryNode, StartupError, steady_clock,
+                                         watch_teardown)
 from reentry_id_ros.nodes.pacing import FlowControl, SubscriberWait
 
 NODE_NAME = 'simulator'
@@ -309,21 +309,8 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
         if stopped:     # logged once the node is gone: the shut-down context has no /rosout
             self.get_logger().info(self._summary('stopped at shutdown'))
 
-    @property
-    def exit_status(self):
-        """Return the exit status: the flight's when it is over, else 0 (stopped)."""
-        return self.done.result() if self.done.done() else EXIT_OK
 
-
-def main(args=None):
-    """Run the simulator node (``ros2 run reentry_id_ros simulator``); return the exit status."""
-    return spin_node(SimulatorNode, args)
-
-
-def entry_point():
-    """Process entry (``ros2 run reentry_id_ros simulator``): ``main()``, then a quick exit."""
-    run_as_process(main)
-
+main, entry_point = node_process(SimulatorNode)
 
 if __name__ == '__main__':
     entry_point()
