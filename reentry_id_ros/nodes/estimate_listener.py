@@ -147,26 +147,30 @@ class EstimateListener(Node):
 
 
 def main(args=None):
-    """Run the example listener (``ros2 run reentry_id_ros estimate_listener``)."""
+    """Run the example listener (``ros2 run reentry_id_ros estimate_listener``).
+
+    The ros2/demos form: rclpy is shut down however the node ends, and a signal (Ctrl-C, or the
+    context shut down from outside) is a normal end, status 0; a bad parameter is status 2.
+    """
     rclpy.init(args=args)
     try:
         node = EstimateListener()
+        try:
+            rclpy.spin(node)
+        except RuntimeError:    # RCLError: the signal shut rclpy down while the executor made
+            if rclpy.ok():      # its wait set (ros2/rclpy#398; ros2cli catches it too)
+                raise
+        finally:
+            node.destroy_node()
     except ParameterException as exc:
         # rclpy's text: '<what>: <name>'; a refused value's <what> ends 'Reason: <our reason>'
         what, name = str(exc).rsplit(': ', 1)
         reason = what.split('Reason: ', 1)[1] if 'Reason: ' in what else f'{name}: {what}'
         print(f'{NODE_NAME}: error: parameter {reason}', file=sys.stderr)
-        rclpy.try_shutdown()
         return 2
-    try:
-        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RuntimeError:    # RCLError: the signal shut rclpy down while the executor made its
-        if rclpy.ok():      # wait set (ros2/rclpy#398; ros2cli catches it too)
-            raise
     finally:
-        node.destroy_node()
         rclpy.try_shutdown()
     return 0
 
