@@ -124,7 +124,7 @@ def test_the_fusion_follows_the_models_trend_and_detects_a_change_of_the_vehicle
 def test_common_errors_are_not_averaged_away():
     fusion = WindowFusion(1, np.zeros(1))
     for _ in range(25):
-        state = fusion.update(np.zeros(1), np.array([[2.0]]), np.array([[1.0]]))
+        state = fusion.update(np.zeros(1), np.array([[2.0]]), {'bias': np.ones(1)})
     # the independent part fuses to 1/25, the common part stays
     assert state.covariance[0, 0] == pytest.approx(1.0 + 1.0 / 25)
 

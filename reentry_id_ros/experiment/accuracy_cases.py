@@ -193,7 +193,7 @@ def run_case(wind='normal', sensors='realistic', excitation='3211', truth_model=
             if 'fused' in methods:
                 started = time.perf_counter()
                 fused = fusion.update(estimate.identifiable, estimate.covariance,
-                                      estimate.common_covariance)
+                                      estimate.common_factors)
                 results['fused'].append(MethodWindow(
                     fused.estimate, fused.standard_errors,
                     estimate.wall_s + time.perf_counter() - started))

@@ -74,20 +74,31 @@ class AprioriModel:
             return preset_model()
         return tangent_model(np.asarray(centre, dtype=float))
 
+    def prior_errors(self, fixed_entries, curvature):
+        """Return (relative, variation): the signed 1-sigma parts of the prior of K and terms.
+
+        ``fixed_entries`` (60,): vec(K) of :meth:`expansion` at the window; ``curvature`` (T,)
+        the values of :meth:`curvature`.  Each (60 + T,): an entry v of K has the relative part
+        k_rel v and the variation part k_var (v - v_ref) (v_ref its value in the trim tangent,
+        the preset model); a second-order term has k_var v and no relative part.  Each part is
+        one error of the vehicle against the model, the same in every window of a flight (a
+        fraction of the value, a fraction of its change from trim): the fusion keeps them
+        apart (:mod:`.fusion`).
+        """
+        values = np.asarray(fixed_entries, dtype=float)
+        terms = np.asarray(curvature, dtype=float)
+        reference = coefficient_matrix(*preset_model()).ravel()
+        relative = np.concatenate([self.relative_uncertainty * values, np.zeros(len(terms))])
+        variation = self.variation_uncertainty * np.concatenate([values - reference, terms])
+        return relative, variation
+
     def prior_sigma(self, fixed_entries, curvature):
         """Return the prior 1-sigma of the entries of K (60,) then of the curvature terms (T,).
 
-        ``fixed_entries`` (60,): vec(K) of :meth:`expansion` at the window; ``curvature`` (T,)
-        the values of :meth:`curvature`.  An entry of K: k_rel |v| and k_var |v - v_ref| in
-        quadrature (v_ref its value in the trim tangent, the preset model); a second-order
-        term: k_var |value|.
+        The two parts of :meth:`prior_errors` in quadrature: k_rel |v| and k_var |v - v_ref|
+        for an entry of K, k_var |value| for a second-order term.
         """
-        values = np.asarray(fixed_entries, dtype=float)
-        reference = coefficient_matrix(*preset_model()).ravel()
-        linear = np.hypot(self.relative_uncertainty * np.abs(values),
-                          self.variation_uncertainty * np.abs(values - reference))
-        return np.concatenate([linear, self.variation_uncertainty
-                               * np.abs(np.asarray(curvature, dtype=float))])
+        return np.hypot(*self.prior_errors(fixed_entries, curvature))
 
     def curvature(self, centre):
         """Return (terms (T, 3) int, values (T,)): the database's second-order terms at centre.

@@ -44,7 +44,11 @@ pitch, the smoother's colour), P the priors.  Residuals larger than the sensors 
 their equation's part up by the a-posteriori variance factor, never down; the result is never
 smaller, quantity by quantity, than Morelli's coloured-residual bound
 (:func:`~.adequacy.coloured_residual_covariance`), so model-structure error widens the
-interval.  The marginal covariance of the 14 quantities is published.
+interval.  The marginal covariance of the 14 quantities is published, in two parts: the
+window's own (the sensors' noise and what the residuals show beyond it) and the errors common
+to the windows of a flight (each a-priori error of a nuisance entry, each considered bias, the
+noise level's and the corrections' uncertainty), one labelled 1-sigma move of the estimate
+each (``common_factors``), so that fusion carries every one of them through its weights.
 """
 import functools
 import time
@@ -101,12 +105,14 @@ class EquationErrorResult:
     identifiable: np.ndarray          # (14,)
     covariance: np.ndarray            # (14, 14), published (module docstring)
     #: the part of ``covariance`` common to the windows of a flight (the a-priori model's
-    #: errors, the biases, the noise level's, the model structure's): what fusing windows
-    #: cannot average away
+    #: errors, the biases, the noise level's): what fusing windows cannot average away
     common_covariance: np.ndarray
-    #: the part from the sensors' white noise (a sample's error is independent of the others')
+    #: the part from the sensors' noise and what the residuals show beyond it (the window's own)
     noise_covariance: np.ndarray
     residual_rms: np.ndarray          # (6,) residual RMS per equation, in units of the IMU noise
+    #: {label: (14,)}: each common error's 1-sigma move of the estimate (their outer products
+    #: sum to ``common_covariance``); the same label is the same error in every window
+    common_factors: dict
     variance_factor: np.ndarray       # (6,) sqrt(observed / predicted residual sum of squares)
     whiteness_p: np.ndarray           # (6,) Ljung-Box p-value per equation
     noise: dict                       # channel name -> (sigma used, where it came from)
@@ -159,7 +165,8 @@ class _Window:
         self.terms, curvature = a_priori.curvature(self.centre)
         self.k0 = np.concatenate([coefficient_matrix(self.split, fixed).ravel(), curvature])
         size = len(self.k0)
-        sigma = a_priori.prior_sigma(self.k0[:N_ENTRIES], curvature)
+        relative, variation = a_priori.prior_errors(self.k0[:N_ENTRIES], curvature)
+        sigma = np.hypot(relative, variation)
         nuisance = [s for s in range(size) if s not in IDENTIFIABLE_ENTRIES
                     and s not in CONSTANT_ENTRIES and sigma[s] > 0]
         self.unknown = IDENTIFIABLE_ENTRIES + nuisance + CONSTANT_ENTRIES
@@ -170,6 +177,13 @@ class _Window:
                 prior[i] = 1.0 / sigma[s] ** 2
         self.biases = sensors.biases()
         self.prior = prior
+        #: {label: (index in unknown, signed 1-sigma)}: each a-priori error of a nuisance entry
+        self.prior_errors = {}
+        for i, s in enumerate(self.unknown):
+            if s in nuisance:
+                for kind, part in (('relative', relative[s]), ('variation', variation[s])):
+                    if part != 0.0:
+                        self.prior_errors[f'a_priori_{kind}_{s}'] = (i, part)
         self.prior_mean = self.k0[self.unknown]
         self.eq = equation_of_rows(self.n)
         self.parity_rows = _parity_rows(self.n)
@@ -491,7 +505,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
 
 
 def _systematic_effects(window, theta, a, weights, eiv, air):
-    """Return (effects [(p,)], bias effects {name: (14,)}): the systematic errors' 1-sigma moves.
+    """Return (effects {label: (p,)}, bias effects {name: (14,)}): systematic 1-sigma moves.
 
     The errors-in-variables correction over the noise level's own +/-20 %; V_a's noise, which
     attenuates the Mach slopes uncorrected (:data:`CORRECTED_CHANNELS`), at the size of its
@@ -511,15 +525,17 @@ def _systematic_effects(window, theta, a, weights, eiv, air):
     variances = {c: air[c][1] ** 2 for c in AIR_CHANNELS}
     base = solve(variances)
     airspeed = _errors_in_variables(window, theta, weights, window.unknown, channels=(0,))
-    effects = [spread / 2.0,
-               solve({**variances, 0: air[0][0] ** 2}, corrections={**eiv, **airspeed}) - base,
-               solve(variances, cap=CORRECTION_BAND) - base]
+    effects = {'noise_level': spread / 2.0,
+               'airspeed_noise': solve({**variances, 0: air[0][0] ** 2},
+                                       corrections={**eiv, **airspeed}) - base,
+               'correction_cap': solve(variances, cap=CORRECTION_BAND) - base}
     bias_effects = {}
     for kind, channel, sd in window.biases:
         states, imu = window.states.copy(), window.imu.copy()
         (states if kind == 'state' else imu)[:, channel] += sd
-        effects.append(solve(variances, columns=window.columns(states=states, imu=imu)) - base)
-        bias_effects[f'{kind}_{channel}'] = effects[-1][:N_IDENTIFIABLE]
+        effect = solve(variances, columns=window.columns(states=states, imu=imu)) - base
+        effects[f'bias_{kind}_{channel}'] = effect
+        bias_effects[f'{kind}_{channel}'] = effect[:N_IDENTIFIABLE]
     return effects, bias_effects
 
 
@@ -541,9 +557,15 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
                   for e in range(len(EQUATIONS))], np.diag(window.prior))
     scale = np.sqrt(np.maximum(1.0, np.diag(coloured) / np.diag(covariance)))
     covariance = covariance * np.outer(scale, scale)
+    # the common errors one by one (the prior's part of the covariance is the sum of their
+    # outer products: inverse diag(P) inverse, P_i sigma_i^2 = 1), so that fusing windows
+    # weighs each by how it moves that window's estimate (module "Covariance")
+    factors = {label: scale * inverse[:, i] * window.prior[i] * part
+               for label, (i, part) in window.prior_errors.items()}
     effects, bias_effects = _systematic_effects(window, theta, a, weights, eiv, air)
-    for effect in effects:
+    for label, effect in effects.items():
         covariance = covariance + np.outer(effect, effect)
+        factors[label] = effect
     covariance = 0.5 * (covariance + covariance.T)
     tests = [whiteness(residual[window.eq == e], first_lag=1 if e < 3 else 2)
              for e in range(len(EQUATIONS))]
@@ -557,10 +579,11 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
     q = slice(0, N_IDENTIFIABLE)
     return EquationErrorResult(
         identifiable, covariance[q, q], covariance[q, q] - noise[q, q], noise[q, q], rms,
-        factor, p_values,
+        {label: f[q] for label, f in factors.items()}, factor, p_values,
         {**{names[c]: (air[c][0], air[c][2]) for c in AIR_CHANNELS}, **imu_sources},
         not poor, reason,
         time.perf_counter() - started,
         {'names': IDENTIFIABLE_NAMES, 'split': window.split, 'fixed': window.fixed_matrix,
+         'structure_covariance': (noise * (np.outer(scale, scale) - 1.0))[q, q],
          'bias_effects': bias_effects, 'air_data_delay': window.delay,
          'reconstruction_ratios': window.reconstruction.ratios})

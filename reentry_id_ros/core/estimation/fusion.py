@@ -20,10 +20,15 @@ A window whose estimate or covariance is not finite, or not positive definite, i
 counted (:attr:`FusedEstimate.rejected`); the fused state is left as it was.
 
 **Errors common to the windows.**  Part of a window's covariance does not average out over
-windows: the a-priori model's errors, a sensor bias (``common``, :mod:`.equation_error`).  The
-filter weighs the windows by the rest, R_w - C_w, and the published covariance is P + C_w of
-the latest window: fusing twenty windows that share a bias does not claim to know it twenty
-times better (the "consider" fusion of Jategaonkar, ch. 4 / Schmidt).
+windows: the a-priori model's errors, a sensor bias (``common``, :mod:`.equation_error`), each
+given as its 1-sigma move f_w,l of the window's estimate, C_w = sum_l f_w,l f_w,l^T; the same
+label l is the same error delta_l in every window.  The filter weighs the windows by the rest,
+R_w - C_w, and carries each common error through its own weights (the "consider" filter of
+Schmidt; Jategaonkar, ch. 4): the fused estimate q = (I - K) q^- + K z_w moves by
+s_l = (I - K) s_l^- + K f_w,l per unit delta_l, and the published covariance is
+P + sum_l s_l s_l^T.  Fusing twenty windows that share a bias does not claim to know it twenty
+times better; an error that moves each window's estimate differently (an a-priori entry whose
+regressor changes from window to window) partly cancels, as it does in the fused estimate.
 
 **Derivatives that move with the operating point.**  A window's local derivatives change with
 its alpha, Mach and mean deflections (the aileron's roll power with the elevator's mean
@@ -50,6 +55,14 @@ import numpy as np
 CHANGE_SIGMA = 5.0
 #: Factor on the fused covariance when a change is detected.
 CHANGE_INFLATION = 1e4
+
+
+def common_covariance(factors, size):
+    """Return sum_l f_l f_l^T (size, size) of the common errors ``factors`` {label: (size,)}."""
+    out = np.zeros((size, size))
+    for f in factors.values():
+        out += np.outer(f, f)
+    return out
 
 
 @dataclass
@@ -94,33 +107,39 @@ class WindowFusion:
     def reset(self):
         """Forget every window fused (the counts of rejections and changes stay)."""
         self.estimate = self.covariance = None
-        self.common = np.zeros((self.size, self.size))
+        self.common = {}        # label -> the fused estimate's move per unit common error
+        self.shared = np.zeros((self.size, self.size))
         if self.prior is not None:
             self.estimate, self.covariance = (np.array(a, dtype=float) for a in self.prior)
         self.windows = 0
         self.innovation_chi2 = None
 
     def _state(self):
-        covariance = None if self.covariance is None else self.covariance + self.common
+        covariance = None if self.covariance is None \
+            else self.covariance + common_covariance(self.common, self.size) + self.shared
         return FusedEstimate(None if self.estimate is None else self.estimate.copy(),
                              covariance, self.windows, self.rejected, self.changes,
                              self.innovation_chi2)
 
-    def update(self, estimate, covariance, common=None, drift=None, drift_std=None):
+    def update(self, estimate, covariance, common=None, drift=None, drift_std=None,
+               shared=None):
         """Fuse one window's estimate (p,) with covariance (p, p); return the FusedEstimate.
 
-        ``common`` (p, p) or None: the part of ``covariance`` shared with the other windows;
-        ``drift`` (p,) and ``drift_std`` (p,): the expected change since the last window and
-        its 1-sigma (None: none).
+        ``common`` {label: (p,)} or None: the errors shared with the other windows, each as its
+        1-sigma move of ``estimate`` (part of ``covariance``); ``drift`` (p,) and ``drift_std``
+        (p,): the expected change since the last window and its 1-sigma (None: none).
         """
         z = np.asarray(estimate, dtype=float)
         total = np.asarray(covariance, dtype=float)
         if z.shape != (self.size,) or total.shape != (self.size, self.size):
             raise ValueError(f'need an estimate ({self.size},) and a covariance '
                              f'({self.size}, {self.size}), got {z.shape} and {total.shape}')
-        common = np.zeros_like(total) if common is None else np.asarray(common, dtype=float)
+        common = {label: np.asarray(f, dtype=float) for label, f in (common or {}).items()}
+        if any(f.shape != (self.size,) for f in common.values()):
+            raise ValueError(f'each common error must be a move ({self.size},)')
         total = 0.5 * (total + total.T)
-        r = total - 0.5 * (common + common.T)
+        shared = np.zeros_like(total) if shared is None else np.asarray(shared, dtype=float)
+        r = total - common_covariance(common, self.size) - shared
         try:
             if not (np.all(np.isfinite(z)) and np.all(np.isfinite(total))
                     and np.all(np.isfinite(r))):
@@ -132,6 +151,7 @@ class WindowFusion:
             return self._state()
         if self.estimate is None:
             self.estimate, self.covariance = z.copy(), r
+            self.common = common
         else:
             walk = self.random_walk_std ** 2
             prior = self.estimate
@@ -154,6 +174,10 @@ class WindowFusion:
             self.estimate = prior + gain @ innovation
             updated = ((identity - gain) @ predicted @ (identity - gain).T + gain @ r @ gain.T)
             self.covariance = 0.5 * (updated + updated.T)
-        self.common = 0.5 * (common + common.T)
+            zero = np.zeros(self.size)
+            self.common = {label: (identity - gain) @ self.common.get(label, zero)
+                           + gain @ common.get(label, zero)
+                           for label in self.common.keys() | common.keys()}
+        self.shared = 0.5 * (shared + shared.T)
         self.windows += 1
         return self._state()

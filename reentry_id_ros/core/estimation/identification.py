@@ -30,7 +30,7 @@ from ..windowing import (contiguous_window_starts, DEFAULT_SAMPLE_PERIOD, DEFAUL
 from .a_priori import DEFAULT_APRIORI, preset_model
 from .equation_error import equation_error
 from .fitness import WindowFitness
-from .fusion import WindowFusion
+from .fusion import common_covariance, WindowFusion
 from .optimisers import minimise, OPTIMISERS, output_error_lm
 from .output_error import output_error_bounds
 from .pipeline import adequacy_info, DEFAULT_SEGMENT, identify_window_pipeline
@@ -71,10 +71,15 @@ class WindowEstimate:
     #: The 14 identifiable quantities (:mod:`.identifiable`) and their covariance (14, 14),
     #: what :class:`EstimateFusion` fuses (None without uncertainty).
     identifiable_covariance: np.ndarray = None
-    #: The part of ``identifiable_covariance`` common to a flight's windows (the a-priori
-    #: model's and the biases' errors, :mod:`.equation_error`; None: none, all noise):
-    #: :class:`EstimateFusion` does not average it away.
-    common_covariance: np.ndarray = None
+    #: The errors common to a flight's windows, {label: (14,) 1-sigma move} (the a-priori
+    #: model's, the biases', :mod:`.equation_error`; empty: none, all noise):
+    #: :class:`EstimateFusion` carries each through its weights instead of averaging it away.
+    common_factors: dict = field(default_factory=dict)
+
+    @property
+    def common_covariance(self):
+        """Return the part of ``identifiable_covariance`` the common errors make (14, 14)."""
+        return common_covariance(self.common_factors, N_IDENTIFIABLE)
 
     @property
     def identifiable(self):
@@ -159,7 +164,7 @@ def _identify_with_imu(algorithm, times, states, inputs, imu, dt, fixed, *, seed
                               info={'stage': result.stage, **result.info},
                               sum_standard_errors=result.sum_standard_errors,
                               identifiable_covariance=result.covariance,
-                              common_covariance=result.common_covariance)
+                              common_factors=result.common_factors)
     ee = equation_error(states, inputs, imu, dt, sensors, a_priori=a_priori)
     parameters = to_parameters(ee.identifiable, ee.info['split'])
     errors, sum_errors = published_uncertainty(ee.covariance)
@@ -171,7 +176,7 @@ def _identify_with_imu(algorithm, times, states, inputs, imu, dt, fixed, *, seed
                           info={'stage': 'ee', **ee.info, **adequacy_info(ee, sensors)},
                           sum_standard_errors=sum_errors,
                           identifiable_covariance=ee.covariance,
-                          common_covariance=ee.common_covariance)
+                          common_factors=ee.common_factors)
 
 
 def fusion_filter(random_walk=FUSION_RANDOM_WALK):
@@ -242,7 +247,8 @@ class EstimateFusion:
                 drift = model - self._model
                 drift_std = self.variation_uncertainty * np.abs(drift)
             fused = self._fusion.update(estimate.identifiable, estimate.identifiable_covariance,
-                                        estimate.common_covariance, drift, drift_std)
+                                        estimate.common_factors, drift, drift_std,
+                                        estimate.info.get('structure_covariance'))
             if model is not None:
                 self._model = model
         if fused is None or fused.estimate is None:

@@ -32,6 +32,7 @@ from ..windowing import sample_spacing
 from .a_priori import DEFAULT_APRIORI
 from .equation_error import equation_error
 from .fitness import WindowFitness
+from .fusion import common_covariance
 from .optimisers import minimise, output_error_lm
 from .output_error import identifiable_covariance
 
@@ -63,8 +64,13 @@ class PipelineEstimate:
     wall_s: float
     stage: str                      # which estimate was published: 'ee', 'combined', 'oe'
     info: dict = field(default_factory=dict)
-    #: the part of ``covariance`` common to a flight's windows (:mod:`.equation_error`)
-    common_covariance: np.ndarray = None
+    #: the errors common to a flight's windows, {label: (14,)} (:mod:`.equation_error`)
+    common_factors: dict = field(default_factory=dict)
+
+    @property
+    def common_covariance(self):
+        """Return the part of ``covariance`` the common errors make (14, 14)."""
+        return common_covariance(self.common_factors, N_IDENTIFIABLE)
 
 
 def identify_window_pipeline(times, states, inputs, imu, sensors, *, seed=1, index=0,
@@ -153,13 +159,13 @@ def _output_error_stages(window, ee, split, stages, info, *, seed, population, i
 
 
 def _publication(window, ee, q_oe, split, combine, info):
-    """Return (q, covariance, its common part, stage) published ("Publication rule").
+    """Return (q, covariance, its common errors {label: (14,)}, stage) ("Publication rule").
 
     Output error's Cramer-Rao covariance is all sensor noise: the combination's common part is
     equation error's, carried through the combination's weights.
     """
     if q_oe is None:
-        return ee.identifiable, ee.covariance, ee.common_covariance, 'ee'
+        return ee.identifiable, ee.covariance, ee.common_factors, 'ee'
     c_oe = identifiable_covariance(window, q_oe, split)
     info['oe_covariance'] = c_oe
     difference = q_oe - ee.identifiable
@@ -170,13 +176,12 @@ def _publication(window, ee, q_oe, split, combine, info):
     limit = float(stats.chi2.ppf(CONSISTENCY_PROBABILITY, N_IDENTIFIABLE))
     info.update(consistency_chi2=chi2, consistency_limit=limit)
     if not combine:
-        return q_oe, c_oe, np.zeros_like(c_oe), 'oe'
+        return q_oe, c_oe, {}, 'oe'
     if chi2 > limit:
-        return ee.identifiable, ee.covariance, ee.common_covariance, 'ee'
+        return ee.identifiable, ee.covariance, ee.common_factors, 'ee'
     i_ee, i_oe = np.linalg.inv(ee.covariance), np.linalg.inv(c_oe)
     covariance = np.linalg.inv(i_ee + i_oe)
     covariance = 0.5 * (covariance + covariance.T)
     weight = covariance @ i_ee
-    common = weight @ ee.common_covariance @ weight.T
     return (covariance @ (i_ee @ ee.identifiable + i_oe @ q_oe), covariance,
-            0.5 * (common + common.T), 'combined')
+            {label: weight @ f for label, f in ee.common_factors.items()}, 'combined')
