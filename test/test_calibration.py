@@ -21,8 +21,7 @@ A covariance doubled (sigma x 1.41) pushes the 1-sigma share above its band (to 
 here), a halved one pulls the 2-sigma share below its own (to 0.90-0.92): the accepted range of
 the error ratio (0.71-1.10) is narrower than a factor 1.41 on each side of where the estimator
 sits, and ``test_the_checks_fail_*`` shows both for equation error and the pipeline's published
-estimate.  The fused estimate's covariance is conservative today (:data:`FUSED_CONSERVATIVE`):
-its two-sided checks are strict expected failures, and a one-sided check holds it.
+estimate, and for the fused estimate after each flight's last window.
 """
 import numpy as np
 import pytest
@@ -88,7 +87,7 @@ def window_errors(algorithm, count=6, windows=10, first_seed=300):
     return np.array(errors), np.array(covariances)
 
 
-def fused_errors(count=12, windows=10, first_seed=400):
+def fused_errors(count=24, windows=10, first_seed=400):
     """Return the errors and covariances of the fused estimate after each flight's last window."""
     errors, covariances = [], []
     for seed, flight, simulator in flights(count, windows, first_seed):
@@ -137,30 +136,8 @@ def test_published_pipeline_covariance_is_calibrated(pipeline_windows):
     assert calibrated(*pipeline_windows), calibration(*pipeline_windows)
 
 
-#: The fused covariance is conservative: it adds the latest window's whole common part and the
-#: a-priori drift's 1-sigma, and the 12 flights' fused errors sit at an RMS z of 0.3-0.9
-#: (1-sigma share 0.90, above the band); so a halved fused covariance still passes.  Carrying
-#: each common error through the filter's weights instead (the consider filter) made a32 and a52
-#: 5-8 sigma off: the local truth moves between windows more than the random walk and the drift
-#: allow, which the whole common part was covering.  Strict: the day it passes, this says so.
-FUSED_CONSERVATIVE = pytest.mark.xfail(strict=True, reason='fused covariance conservative, '
-                                       '1-sigma share 0.90 (see FUSED_CONSERVATIVE)')
-
-
-@FUSED_CONSERVATIVE
 def test_fused_covariance_is_calibrated(fused_flights):
     assert calibrated(*fused_flights), calibration(*fused_flights)
-
-
-def test_fused_covariance_is_never_narrower_than_its_errors(fused_flights):
-    # what holds today: the 2-sigma share at least the band's floor, every quantity's coverage
-    # above its binomial floor; with the sigmas halved (the covariance / 4) it fails (measured:
-    # 2-sigma share 0.90; the covariance / 2 still passes, 0.98)
-    errors, covariances = fused_flights
-    for scale, expected in ((1.0, True), (0.25, False)):
-        one, two, within = calibration(errors, scale * covariances)
-        holds = two >= TWO_SIGMA_BAND[0] and bool(np.all(within >= coverage_floor(len(errors))))
-        assert holds is expected, (scale, one, two, within)
 
 
 @pytest.mark.parametrize('scale', [2.0, 0.5])
@@ -170,6 +147,6 @@ def test_the_checks_fail_when_a_covariance_is_doubled_or_halved(published, scale
     assert not calibrated(errors, scale * covariances)
 
 
-@pytest.mark.parametrize('scale', [2.0, pytest.param(0.5, marks=FUSED_CONSERVATIVE)])
+@pytest.mark.parametrize('scale', [2.0, 0.5])
 def test_the_fused_check_fails_when_its_covariance_is_doubled_or_halved(scale, fused_flights):
     assert not calibrated(fused_flights[0], scale * fused_flights[1])

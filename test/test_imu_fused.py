@@ -133,9 +133,12 @@ def test_identify_pipeline_writes_the_sums_and_the_fused_covariance_is_the_narro
         # information adds: never less certain than the window alone, and after four windows
         # more certain than the last one alone (the first, at trim, can be the narrowest: the
         # a-priori model is exact there to first order)
-        assert np.all(fused_std <= window_std * (1 + 1e-12)), name
+        assert np.all(fused_std <= window_std * (1 + 1e-5)), name
         assert fused_std[-1] < 0.95 * window_std[-1], name
-    assert fused[0]['std_a12+a21'] == estimates[0]['std_a12+a21']
+    # the first fused estimate is the first window's: its covariance summed from its parts
+    # (the combination's, through inverses of matrices whose entries span decades)
+    assert float(fused[0]['std_a12+a21']) == pytest.approx(float(estimates[0]['std_a12+a21']),
+                                                           rel=1e-5)
     # the same truth behind both files' relative errors; the split parts carry inf
     for est, row in zip(estimates, fused):
         truth = float(est['a12+a21']) / (1 + float(est['relerr_a12+a21']))

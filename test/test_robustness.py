@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from reentry_id_ros.commands import cli
-from reentry_id_ros.core.estimation.fusion import CHANGE_SIGMA, WindowFusion
+from reentry_id_ros.core.estimation.fusion import CHANGE_SIGMA, ErrorBudget, WindowFusion
 from reentry_id_ros.core.estimation.identification import identify_flight
 from reentry_id_ros.core.estimation.sensor_knowledge import FlightSensors, sensor_knowledge
 from reentry_id_ros.core.model.sensors import sensor_model, SensorModel
@@ -86,23 +86,33 @@ def test_the_air_data_lag_is_found_from_the_data_and_is_the_same_online_and_offl
                for s in range(0, 300, 50))
 
 
-def _fusion_run(change_at=None, windows=20, seed=0):
-    """Fuse a synthetic flight: quantities that follow a known trend plus a constant offset."""
+def _fusion_run(change_at=None, windows=20, seed=0, follows=1.0):
+    """Fuse a synthetic flight: quantities that follow ``follows`` x a model's trend (one
+    build-up term per quantity) plus a constant offset."""
     rng = np.random.default_rng(seed)
     sigma = np.full(3, 0.01)
-    fusion = WindowFusion(3, np.zeros(3))
+    fusion = WindowFusion(3, np.zeros(3), trends=3)
     trend = np.cumsum(rng.normal(0.0, 0.2, (windows, 3)), axis=0)   # 20 sigma per window
     offset = np.array([0.1, -0.2, 0.3])
     states = []
     for w in range(windows):
-        truth = trend[w] + offset + (np.array([0.0, 0.5, 0.0]) if change_at is not None
-                                     and w >= change_at else 0.0)
+        truth = follows * trend[w] + offset + (np.array([0.0, 0.5, 0.0]) if change_at
+                                               is not None and w >= change_at else 0.0)
         z = truth + rng.normal(0.0, sigma)
-        drift = None if w == 0 else trend[w] - trend[w - 1]
-        state = fusion.update(z, np.diag(sigma ** 2), None, drift,
-                              None if drift is None else 0.01 * np.abs(drift))
-        states.append((truth, state))
+        drift = None if w == 0 else np.diag(trend[w] - trend[w - 1])
+        states.append((truth, fusion.update(z, np.diag(sigma ** 2), None, drift)))
     return fusion, states
+
+
+def test_the_fusion_learns_how_much_of_the_models_trend_the_vehicle_follows():
+    for follows in (1.0, 0.5, 0.0):
+        fusion, states = _fusion_run(follows=follows)
+        truth, last = states[-1]
+        assert fusion.changes == 0
+        assert np.all(np.abs(last.estimate - truth) <= 3.0 * last.standard_errors)
+        factors, sd = fusion.state[3:], np.sqrt(np.diag(fusion.covariance)[3:])
+        assert np.all(np.abs(factors - follows) <= 3.0 * sd) and np.all(sd < 0.2), \
+            (follows, factors, sd)
 
 
 def test_the_fusion_follows_the_models_trend_and_detects_a_change_of_the_vehicle():
@@ -110,7 +120,9 @@ def test_the_fusion_follows_the_models_trend_and_detects_a_change_of_the_vehicle
     assert fusion.changes == 0
     truth, last = states[-1]
     assert np.all(np.abs(last.estimate - truth) <= 3.0 * last.standard_errors)
-    assert last.standard_errors[0] < 0.5 * 0.01           # windows fused: tighter than one
+    # windows fused: tighter than one (not much: the trend factors may walk, and the trend
+    # moves 20 sigma per window)
+    assert last.standard_errors[0] < 0.01
     fusion, states = _fusion_run(change_at=10)
     assert [s.changes for _, s in states][9:11] == [0, 1]  # detected at the change's window
     assert fusion.changes == 1
@@ -121,12 +133,28 @@ def test_the_fusion_follows_the_models_trend_and_detects_a_change_of_the_vehicle
     assert fusion.windows == 0 and fusion.estimate is None and fusion.changes == 1
 
 
-def test_common_errors_are_not_averaged_away():
+def test_common_errors_are_not_averaged_away_and_the_structure_part_is_the_latest():
     fusion = WindowFusion(1, np.zeros(1))
+    budget = ErrorBudget(np.array([[1.0]]), np.array([[0.5]]), {'bias': np.ones(1)})
     for _ in range(25):
-        state = fusion.update(np.zeros(1), np.array([[2.0]]), {'bias': np.ones(1)})
-    # the independent part fuses to 1/25, the common part stays
-    assert state.covariance[0, 0] == pytest.approx(1.0 + 1.0 / 25)
+        state = fusion.update(np.zeros(1), budget.covariance, budget)
+    # the independent part fuses to 1/25, the common part stays, so does the structure part
+    assert budget.covariance[0, 0] == 2.5
+    assert state.covariance[0, 0] == pytest.approx(1.0 + 1.0 / 25 + 0.5)
+
+
+def test_a_common_error_that_moves_each_window_differently_partly_cancels():
+    # the consider update: a bias that moves the estimate by +1 and -1 in turn fuses to
+    # about 0 (the same windows without labels would keep its whole 1-sigma)
+    fusion = WindowFusion(1, np.zeros(1))
+    for w in range(24):
+        sign = 1.0 if w % 2 == 0 else -1.0
+        budget = ErrorBudget(np.array([[1.0]]), np.zeros((1, 1)), {'bias': np.array([sign])})
+        state = fusion.update(np.zeros(1), budget.covariance, budget)
+    moves = fusion.common['bias'][0]
+    assert abs(moves) < 0.1
+    assert state.covariance[0, 0] == pytest.approx(fusion.covariance[0, 0] + moves ** 2)
+    assert state.covariance[0, 0] < 0.15
 
 
 def test_identify_remaps_topics_of_a_recording_from_elsewhere(tmp_path, capsys):

@@ -34,7 +34,7 @@ from reentry_id_ros.core.model.parameters import (LOWER_IDENTIFIABLE, N_IDENTIFI
                                                   to_identifiable, to_parameters,
                                                   UPPER_IDENTIFIABLE)
 from reentry_id_ros.core.estimation.a_priori import preset_model
-from reentry_id_ros.core.estimation.identification import fusion_filter, identify_window
+from reentry_id_ros.core.estimation.identification import EstimateFusion, identify_window
 from reentry_id_ros.core.estimation.optimisers import minimise, output_error_lm
 from reentry_id_ros.core.estimation.output_error import identifiable_covariance
 from reentry_id_ros.core.estimation.pipeline import DEFAULT_SEGMENT, identify_window_pipeline
@@ -161,7 +161,7 @@ def run_case(wind='normal', sensors='realistic', excitation='3211', truth_model=
     trim_alpha = trim().state[3]
     results = {m: [] for m in methods}
     excluded = []
-    fusion = fusion_filter()
+    fusion = EstimateFusion()
     need_pipeline = 'pipeline' in methods or 'fused' in methods
     for w in range(windows):
         span = slice(w * DEFAULT_WINDOW_LENGTH, (w + 1) * DEFAULT_WINDOW_LENGTH)
@@ -192,8 +192,8 @@ def run_case(wind='normal', sensors='realistic', excitation='3211', truth_model=
                 results['pipeline'].append(entry)
             if 'fused' in methods:
                 started = time.perf_counter()
-                fused = fusion.update(estimate.identifiable, estimate.covariance,
-                                      estimate.common_factors)
+                fused = fusion.fuse(estimate.identifiable, estimate.covariance,
+                                    estimate.budget, estimate.info['centre'])
                 results['fused'].append(MethodWindow(
                     fused.estimate, fused.standard_errors,
                     estimate.wall_s + time.perf_counter() - started))

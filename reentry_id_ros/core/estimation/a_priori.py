@@ -19,7 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.aerodynamics import (coefficient_matrix, F1, FA, FE, full_coefficients,
-                                  N_COEFFICIENTS, N_FEATURES, tangent_model)
+                                  identity_corrections, N_COEFFICIENTS, N_COMPONENTS,
+                                  N_FEATURES, tangent_model)
+from ..model.parameters import N_IDENTIFIABLE, to_identifiable
 from ..simulation.trim import reference_model, trim
 
 #: Relative 1-sigma of every entry of K the identifier does not estimate (damping, cross terms,
@@ -73,6 +75,27 @@ class AprioriModel:
         if self.database == 'reduced':
             return preset_model()
         return tangent_model(np.asarray(centre, dtype=float))
+
+    def build_up(self, centre):
+        """Return the identifiable quantities' parts from each build-up term (T, 14) at centre.
+
+        Row k is what component k of the database (:data:`~..model.aerodynamics.COMPONENT_NAMES`,
+        e.g. the C_m,alpha(alpha, Ma) term) contributes to q of :meth:`expansion`: the tangent
+        is linear in each component's scale, so the rows sum to q.  A vehicle whose terms are
+        each the database's times a factor (the usual update of a database from flight) has
+        q = sum_k b_k row_k; the fusion learns the b_k from how q moves between windows
+        (:mod:`.fusion`).  The reduced database has no terms: (0, 14).
+        """
+        if self.database == 'reduced':
+            return np.zeros((0, N_IDENTIFIABLE))
+        centre = np.asarray(centre, dtype=float)
+        whole = to_identifiable(tangent_model(centre)[0])
+        rows = np.empty((N_COMPONENTS, N_IDENTIFIABLE))
+        for k in range(N_COMPONENTS):
+            corrections = identity_corrections()
+            corrections[k, 0] = 0.0
+            rows[k] = whole - to_identifiable(tangent_model(centre, corrections)[0])
+        return rows
 
     def prior_errors(self, fixed_entries, curvature):
         """Return (relative, variation): the signed 1-sigma parts of the prior of K and terms.

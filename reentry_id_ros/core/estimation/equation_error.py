@@ -44,11 +44,12 @@ pitch, the smoother's colour), P the priors.  Residuals larger than the sensors 
 their equation's part up by the a-posteriori variance factor, never down; the result is never
 smaller, quantity by quantity, than Morelli's coloured-residual bound
 (:func:`~.adequacy.coloured_residual_covariance`), so model-structure error widens the
-interval.  The marginal covariance of the 14 quantities is published, in two parts: the
-window's own (the sensors' noise and what the residuals show beyond it) and the errors common
-to the windows of a flight (each a-priori error of a nuisance entry, each considered bias, the
-noise level's and the corrections' uncertainty), one labelled 1-sigma move of the estimate
-each (``common_factors``), so that fusion carries every one of them through its weights.
+interval.  The marginal covariance of the 14 quantities is published, with its parts
+(``budget``, :class:`~.fusion.ErrorBudget`): the sensors' noise (with the variance factor),
+the coloured-residual widening on top of it, and the errors common to the windows of a flight
+(each a-priori error of a nuisance entry, each considered bias, the noise level's and the
+corrections' uncertainty), one labelled 1-sigma move of the estimate each, so that fusion
+carries every one of them through its weights.
 """
 import functools
 import time
@@ -65,6 +66,7 @@ from ..model.parameters import IDENTIFIABLE_COLUMNS, IDENTIFIABLE_NAMES, N_IDENT
 from ..model.telemetry import N_IMU_CHANNELS, N_STATES
 from .a_priori import DEFAULT_APRIORI
 from .adequacy import coloured_residual_covariance, INADEQUATE_FACTOR, whiteness, WHITENESS_LEVEL
+from .fusion import ErrorBudget
 from .reconstruction import (air_data_delay, aligned, delay_scores, high_frequency_noise,
                              imu_high_frequency_noise, Reconstruction)
 from .regression import (checked_telemetry, design, equation_of_rows, EQUATIONS, N_ENTRIES,
@@ -104,15 +106,13 @@ class EquationErrorResult:
 
     identifiable: np.ndarray          # (14,)
     covariance: np.ndarray            # (14, 14), published (module docstring)
-    #: the part of ``covariance`` common to the windows of a flight (the a-priori model's
-    #: errors, the biases, the noise level's): what fusing windows cannot average away
-    common_covariance: np.ndarray
-    #: the part from the sensors' noise and what the residuals show beyond it (the window's own)
+    #: the part from the sensors' white noise (a sample's error is independent of the others')
     noise_covariance: np.ndarray
+    #: ``covariance`` in the parts fusion treats apart (:class:`~.fusion.ErrorBudget`): the
+    #: noise, the structure widening, and the errors common to a flight's windows (the
+    #: a-priori model's, the biases', the noise level's), each labelled
+    budget: ErrorBudget
     residual_rms: np.ndarray          # (6,) residual RMS per equation, in units of the IMU noise
-    #: {label: (14,)}: each common error's 1-sigma move of the estimate (their outer products
-    #: sum to ``common_covariance``); the same label is the same error in every window
-    common_factors: dict
     variance_factor: np.ndarray       # (6,) sqrt(observed / predicted residual sum of squares)
     whiteness_p: np.ndarray           # (6,) Ljung-Box p-value per equation
     noise: dict                       # channel name -> (sigma used, where it came from)
@@ -549,7 +549,10 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
     expected = sum(predicted.values(), np.zeros(len(EQUATIONS)))
     factor = np.sqrt(np.maximum(1.0, observed / np.maximum(expected, 1e-300)))
     g = np.einsum('e,iep->ip', factor, gradients)
-    inverse = np.linalg.inv(information)
+    # inverted in coordinates scaled to unit diagonal (the unknowns' scales span decades)
+    unit = 1.0 / np.sqrt(np.diag(information))
+    inverse = unit[:, None] * np.linalg.inv(information * np.outer(unit, unit)) * unit[None, :]
+    inverse = 0.5 * (inverse + inverse.T)
     noise = inverse @ g.T @ g @ inverse
     covariance = noise + inverse @ np.diag(window.prior) @ inverse
     coloured = coloured_residual_covariance(
@@ -567,6 +570,9 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
         covariance = covariance + np.outer(effect, effect)
         factors[label] = effect
     covariance = 0.5 * (covariance + covariance.T)
+    q = slice(0, N_IDENTIFIABLE)
+    budget = ErrorBudget(noise[q, q], (noise * (np.outer(scale, scale) - 1.0))[q, q],
+                         {label: f[q] for label, f in factors.items()})
     tests = [whiteness(residual[window.eq == e], first_lag=1 if e < 3 else 2)
              for e in range(len(EQUATIONS))]
     p_values = np.array([t.p_value for t in tests])
@@ -576,14 +582,12 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
               if poor else '')
     names = {0: 'airspeed', 3: 'angle_of_attack', 4: 'sideslip_angle'}
     identifiable = theta[:N_IDENTIFIABLE]
-    q = slice(0, N_IDENTIFIABLE)
     return EquationErrorResult(
-        identifiable, covariance[q, q], covariance[q, q] - noise[q, q], noise[q, q], rms,
-        {label: f[q] for label, f in factors.items()}, factor, p_values,
+        identifiable, covariance[q, q], noise[q, q], budget, rms, factor, p_values,
         {**{names[c]: (air[c][0], air[c][2]) for c in AIR_CHANNELS}, **imu_sources},
         not poor, reason,
         time.perf_counter() - started,
-        {'names': IDENTIFIABLE_NAMES, 'split': window.split, 'fixed': window.fixed_matrix,
-         'structure_covariance': (noise * (np.outer(scale, scale) - 1.0))[q, q],
+        {'names': IDENTIFIABLE_NAMES, 'split': window.split, 'centre': window.centre,
+         'fixed': window.fixed_matrix,
          'bias_effects': bias_effects, 'air_data_delay': window.delay,
          'reconstruction_ratios': window.reconstruction.ratios})

@@ -49,12 +49,19 @@ replay restarted, other settings).
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 #: Innovation (in sigmas) of any quantity that is taken for a change of the vehicle: with 14
 #: quantities, 5 sigma is a false-alarm rate of 1e-5 per window for Gaussian errors.
 CHANGE_SIGMA = 5.0
 #: Factor on the fused covariance when a change is detected.
 CHANGE_INFLATION = 1e4
+#: Random-walk 1-sigma per window of each trend factor: the vehicle's deviation from a
+#: database term is not one constant over the term's range of alpha and Mach (without it, the
+#: learned factors claimed 2-5 % and sat 3-4 sigma from the truth, docs/robustness.md).
+TREND_WALK = 0.1
+#: Level of the test that the windows' innovations are larger than their covariances allow.
+INNOVATION_LEVEL = 0.95
 
 
 def common_covariance(factors, size):
@@ -63,6 +70,37 @@ def common_covariance(factors, size):
     for f in factors.values():
         out += np.outer(f, f)
     return out
+
+
+@dataclass(frozen=True)
+class ErrorBudget:
+    """A window estimate's covariance in the parts the fusion treats apart (p quantities).
+
+    ``own`` (p, p): the sensors' noise, independent from window to window (averages out);
+    ``structure`` (p, p): the model-structure widening (the coloured-residual bound), which
+    repeats with the excitation and is not averaged (the latest window's counts);
+    ``common`` {label: (p,)}: errors the same in every window (an a-priori entry, a sensor
+    bias), each its 1-sigma move of the estimate, carried through the filter's weights.
+    """
+
+    own: np.ndarray
+    structure: np.ndarray
+    common: dict
+
+    @property
+    def covariance(self):
+        """Return the whole covariance (p, p)."""
+        return self.own + self.structure + common_covariance(self.common, len(self.own))
+
+    def weighted(self, weight, other_weight=None, other_own=None):
+        """Return the budget of ``weight`` @ this estimate (+ ``other_weight`` @ an estimate
+        whose whole covariance ``other_own`` is its own)."""
+        own = weight @ self.own @ weight.T
+        if other_weight is not None:
+            own = own + other_weight @ other_own @ other_weight.T
+        structure = weight @ self.structure @ weight.T
+        return ErrorBudget(0.5 * (own + own.T), 0.5 * (structure + structure.T),
+                           {label: weight @ f for label, f in self.common.items()})
 
 
 @dataclass
@@ -90,14 +128,25 @@ def _scaled(matrix):
 
 
 class WindowFusion:
-    """Recursive information-weighted fusion of window estimates (random-walk parameters)."""
+    """Recursive information-weighted fusion of window estimates (module docstring).
 
-    def __init__(self, size, random_walk_std, prior=None, detect_changes=True):
+    The state is the quantities q (p,) and ``trends`` trend factors b (m,), each the scale of
+    one term of the a-priori model's build-up on the vehicle, prior N(1, ``trend_std``^2).
+    """
+
+    def __init__(self, size, random_walk_std, prior=None, detect_changes=True, trends=0,
+                 trend_std=1.0, trend_walk_std=TREND_WALK):
         self.size = int(size)
         self.random_walk_std = np.broadcast_to(np.asarray(random_walk_std, dtype=float),
                                                (self.size,)).copy()
         if np.any(self.random_walk_std < 0) or not np.all(np.isfinite(self.random_walk_std)):
             raise ValueError('random_walk_std must be finite and >= 0')
+        for name, value in (('trend_std', trend_std), ('trend_walk_std', trend_walk_std)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f'{name} must be finite and >= 0')
+        self.trend_std = float(trend_std)
+        self.trend_walk_std = float(trend_walk_std)
+        self.trends = int(trends)
         self.prior = prior
         self.detect_changes = bool(detect_changes)
         self.reset()
@@ -106,78 +155,147 @@ class WindowFusion:
 
     def reset(self):
         """Forget every window fused (the counts of rejections and changes stay)."""
-        self.estimate = self.covariance = None
-        self.common = {}        # label -> the fused estimate's move per unit common error
-        self.shared = np.zeros((self.size, self.size))
+        self.state = self.covariance = None
+        self.common = {}        # label -> the fused state's move per unit common error (p + m,)
+        self.structure = None   # the latest window's structure part
         if self.prior is not None:
-            self.estimate, self.covariance = (np.array(a, dtype=float) for a in self.prior)
+            estimate, covariance = (np.array(a, dtype=float) for a in self.prior)
+            self._start(estimate, covariance, {})
         self.windows = 0
         self.innovation_chi2 = None
+        self.nis = []
+
+    @property
+    def estimate(self):
+        """Return the fused quantities (p,), None before the first window."""
+        return None if self.state is None else self.state[:self.size]
+
+    def _start(self, estimate, own, common):
+        p, m = self.size, self.trends
+        self.state = np.concatenate([estimate, np.ones(m)])
+        self.covariance = np.zeros((p + m, p + m))
+        self.covariance[:p, :p] = own
+        self.covariance[p:, p:] = np.eye(m) * self.trend_std ** 2
+        self.common = {k: np.concatenate([f, np.zeros(m)]) for k, f in common.items()}
+        self.structure = np.zeros((p, p))
 
     def _state(self):
-        covariance = None if self.covariance is None \
-            else self.covariance + common_covariance(self.common, self.size) + self.shared
-        return FusedEstimate(None if self.estimate is None else self.estimate.copy(),
+        p = self.size
+        covariance = None
+        if self.covariance is not None:
+            moves = np.array(list(self.common.values())).reshape(-1, p + self.trends)[:, :p]
+            covariance = self.covariance[:p, :p] + moves.T @ moves + self.structure
+            covariance = covariance * np.outer(self.innovation_factor, self.innovation_factor)
+        return FusedEstimate(None if self.state is None else self.estimate.copy(),
                              covariance, self.windows, self.rejected, self.changes,
                              self.innovation_chi2)
 
-    def update(self, estimate, covariance, common=None, drift=None, drift_std=None,
-               shared=None):
+    @property
+    def innovation_factor(self):
+        """Return the factor (p,) on each quantity's fused 1-sigma from the innovations.
+
+        sqrt of the mean squared innovation z of the windows since the start (or the last
+        change) where that mean exceeds the 95 % point of its distribution for calibrated
+        windows (chi^2_n / n), else 1: the windows disagree more than their covariances
+        allow, and the fused covariance says so (never narrower, as equation error's
+        variance factor).
+        """
+        factor = np.ones(self.size)
+        if self.nis:
+            mean = np.mean(self.nis, axis=0)
+            limit = stats.chi2.ppf(INNOVATION_LEVEL, len(self.nis)) / len(self.nis)
+            factor[mean > limit] = np.sqrt(mean[mean > limit])
+        return factor
+
+    def _predict(self, drift, drift_std):
+        """Move the state to this window: q^- = q + drift^T b (module docstring)."""
+        p = self.size
+        transition = np.eye(p + self.trends)
+        walk = self.random_walk_std ** 2
+        if drift is not None:
+            transition[:p, p:] = np.asarray(drift, dtype=float).T
+        if drift_std is not None:
+            walk = walk + np.asarray(drift_std, dtype=float) ** 2
+        self.state = transition @ self.state
+        self.covariance = transition @ self.covariance @ transition.T
+        self.covariance[:p, :p] += np.diag(walk)
+        self.covariance[p:, p:] += np.eye(self.trends) * self.trend_walk_std ** 2
+        self.common = {k: transition @ f for k, f in self.common.items()}
+
+    def update(self, estimate, covariance, budget=None, drift=None, drift_std=None):
         """Fuse one window's estimate (p,) with covariance (p, p); return the FusedEstimate.
 
-        ``common`` {label: (p,)} or None: the errors shared with the other windows, each as its
-        1-sigma move of ``estimate`` (part of ``covariance``); ``drift`` (p,) and ``drift_std``
-        (p,): the expected change since the last window and its 1-sigma (None: none).
+        ``budget``: the :class:`ErrorBudget` of ``covariance`` (None: all of it the window's
+        own); ``drift`` (m, p) or None: each trend term's change of q since the last window,
+        ``drift_std`` (p,) or None: the 1-sigma of the vehicle's change beyond them.  A window
+        rejected still moves the fused estimate by the prediction.
         """
         z = np.asarray(estimate, dtype=float)
         total = np.asarray(covariance, dtype=float)
         if z.shape != (self.size,) or total.shape != (self.size, self.size):
             raise ValueError(f'need an estimate ({self.size},) and a covariance '
                              f'({self.size}, {self.size}), got {z.shape} and {total.shape}')
-        common = {label: np.asarray(f, dtype=float) for label, f in (common or {}).items()}
+        if budget is None:
+            budget = ErrorBudget(total, np.zeros_like(total), {})
+        common = {label: np.asarray(f, dtype=float) for label, f in budget.common.items()}
         if any(f.shape != (self.size,) for f in common.values()):
             raise ValueError(f'each common error must be a move ({self.size},)')
-        total = 0.5 * (total + total.T)
-        shared = np.zeros_like(total) if shared is None else np.asarray(shared, dtype=float)
-        r = total - common_covariance(common, self.size) - shared
+        r = 0.5 * (budget.own + budget.own.T)
         try:
             if not (np.all(np.isfinite(z)) and np.all(np.isfinite(total))
-                    and np.all(np.isfinite(r))):
+                    and r.shape == total.shape and np.all(np.isfinite(r))
+                    and np.all(np.isfinite(budget.structure))):
                 raise np.linalg.LinAlgError('not finite')
-            np.linalg.cholesky(_scaled(total)[0])
+            np.linalg.cholesky(_scaled(0.5 * (total + total.T))[0])
             np.linalg.cholesky(_scaled(r)[0])
         except np.linalg.LinAlgError:
             self.rejected += 1
+            if self.state is not None:
+                self._predict(drift, drift_std)
             return self._state()
-        if self.estimate is None:
-            self.estimate, self.covariance = z.copy(), r
-            self.common = common
+        if self.state is None:
+            self._start(z, r, common)
         else:
-            walk = self.random_walk_std ** 2
-            prior = self.estimate
-            if drift is not None:
-                prior = prior + np.asarray(drift, dtype=float)
-                walk = walk + np.asarray(drift_std, dtype=float) ** 2
-            predicted = self.covariance + np.diag(walk)
-            innovation = z - prior
-            z_scores = innovation / np.sqrt(np.diag(predicted) + np.diag(total))
-            self.innovation_chi2 = float(np.max(np.abs(z_scores))) ** 2
-            if self.detect_changes and self.innovation_chi2 > CHANGE_SIGMA ** 2:
-                self.changes += 1
-                predicted = predicted * CHANGE_INFLATION
-            # Kalman form of the information update, solved in coordinates scaled to unit
-            # diagonal: window covariances span many decades (1e-20 relative for noise-free
-            # data), where inverting P and R separately loses every digit
-            spread, scale = _scaled(predicted + r)
-            gain = np.linalg.solve(spread, (predicted / scale[None, :]).T).T / scale[None, :]
-            identity = np.eye(self.size)
-            self.estimate = prior + gain @ innovation
-            updated = ((identity - gain) @ predicted @ (identity - gain).T + gain @ r @ gain.T)
-            self.covariance = 0.5 * (updated + updated.T)
-            zero = np.zeros(self.size)
-            self.common = {label: (identity - gain) @ self.common.get(label, zero)
-                           + gain @ common.get(label, zero)
-                           for label in self.common.keys() | common.keys()}
-        self.shared = 0.5 * (shared + shared.T)
+            self._predict(drift, drift_std)
+            self._correct(z, r, common)
+        self.structure = np.array(budget.structure, dtype=float)
         self.windows += 1
         return self._state()
+
+    def _correct(self, z, r, common):
+        """The Schmidt-Kalman (consider) update with window ``z``, own ``r``, ``common``."""
+        p = self.size
+        zero = np.zeros(p)
+        labels = sorted(self.common.keys() | common.keys())
+        size = p + self.trends
+        before = np.array([self.common.get(k, np.zeros(size)) for k in labels]
+                          ).reshape(-1, size)
+        window = np.array([common.get(k, zero) for k in labels]).reshape(-1, p)
+        innovation = z - self.state[:p]
+        predicted = self.covariance
+        # what the prior and the window share cancels in the innovation
+        apart = window - before[:, :p]
+        spread = predicted[:p, :p] + r + apart.T @ apart
+        z_scores = innovation / np.sqrt(np.diag(spread))
+        self.innovation_chi2 = float(np.max(np.abs(z_scores))) ** 2
+        if self.detect_changes and self.innovation_chi2 > CHANGE_SIGMA ** 2:
+            self.changes += 1
+            self.nis = []
+            predicted = predicted.copy()
+            predicted[:p, :p] *= CHANGE_INFLATION
+            before[:, :p] *= np.sqrt(CHANGE_INFLATION)
+            apart = window - before[:, :p]
+            spread = predicted[:p, :p] + r + apart.T @ apart
+        else:
+            self.nis.append(z_scores ** 2)
+        # K = Cov(prior error, innovation) S^-1, solved in coordinates scaled to unit diagonal:
+        # window covariances span many decades (1e-20 relative for noise-free data)
+        cross = predicted[:, :p] - before.T @ apart
+        spread, scale = _scaled(spread)
+        gain = np.linalg.solve(spread, (cross / scale[None, :]).T).T / scale[None, :]
+        keep = np.eye(size)
+        keep[:, :p] -= gain
+        self.state = self.state + gain @ innovation
+        updated = keep @ predicted @ keep.T + gain @ r @ gain.T
+        self.covariance = 0.5 * (updated + updated.T)
+        self.common = dict(zip(labels, before @ keep.T + window @ gain.T))

@@ -30,7 +30,7 @@ from ..windowing import (contiguous_window_starts, DEFAULT_SAMPLE_PERIOD, DEFAUL
 from .a_priori import DEFAULT_APRIORI, preset_model
 from .equation_error import equation_error
 from .fitness import WindowFitness
-from .fusion import common_covariance, WindowFusion
+from .fusion import ErrorBudget, WindowFusion
 from .optimisers import minimise, OPTIMISERS, output_error_lm
 from .output_error import output_error_bounds
 from .pipeline import adequacy_info, DEFAULT_SEGMENT, identify_window_pipeline
@@ -71,15 +71,9 @@ class WindowEstimate:
     #: The 14 identifiable quantities (:mod:`.identifiable`) and their covariance (14, 14),
     #: what :class:`EstimateFusion` fuses (None without uncertainty).
     identifiable_covariance: np.ndarray = None
-    #: The errors common to a flight's windows, {label: (14,) 1-sigma move} (the a-priori
-    #: model's, the biases', :mod:`.equation_error`; empty: none, all noise):
-    #: :class:`EstimateFusion` carries each through its weights instead of averaging it away.
-    common_factors: dict = field(default_factory=dict)
-
-    @property
-    def common_covariance(self):
-        """Return the part of ``identifiable_covariance`` the common errors make (14, 14)."""
-        return common_covariance(self.common_factors, N_IDENTIFIABLE)
+    #: ``identifiable_covariance`` in the parts :class:`EstimateFusion` treats apart
+    #: (:class:`~.fusion.ErrorBudget`; None: all of it the window's own).
+    budget: ErrorBudget = None
 
     @property
     def identifiable(self):
@@ -164,7 +158,7 @@ def _identify_with_imu(algorithm, times, states, inputs, imu, dt, fixed, *, seed
                               info={'stage': result.stage, **result.info},
                               sum_standard_errors=result.sum_standard_errors,
                               identifiable_covariance=result.covariance,
-                              common_factors=result.common_factors)
+                              budget=result.budget)
     ee = equation_error(states, inputs, imu, dt, sensors, a_priori=a_priori)
     parameters = to_parameters(ee.identifiable, ee.info['split'])
     errors, sum_errors = published_uncertainty(ee.covariance)
@@ -176,24 +170,30 @@ def _identify_with_imu(algorithm, times, states, inputs, imu, dt, fixed, *, seed
                           info={'stage': 'ee', **ee.info, **adequacy_info(ee, sensors)},
                           sum_standard_errors=sum_errors,
                           identifiable_covariance=ee.covariance,
-                          common_factors=ee.common_factors)
+                          budget=ee.budget)
 
 
-def fusion_filter(random_walk=FUSION_RANDOM_WALK):
+def fusion_filter(random_walk=FUSION_RANDOM_WALK, a_priori=DEFAULT_APRIORI):
     """Return the :class:`~.fusion.WindowFusion` of the 14 identifiable quantities.
 
     Random-walk 1-sigma per window: ``random_walk`` x |q of the preset model| (the vehicle's
-    a-priori aerodynamic data, known before the flight, never the truth).
+    a-priori aerodynamic data, known before the flight, never the truth); one trend factor per
+    term of the a-priori database's build-up (:meth:`~.a_priori.AprioriModel.build_up`), prior
+    1-sigma its ``variation_uncertainty``.
     """
     reference = to_identifiable(preset_model()[0])
-    return WindowFusion(N_IDENTIFIABLE, random_walk * np.abs(reference))
+    return WindowFusion(N_IDENTIFIABLE, random_walk * np.abs(reference),
+                        trends=len(a_priori.build_up(np.zeros(10))),
+                        trend_std=a_priori.variation_uncertainty)
 
 
 class EstimateFusion:
     """The fused estimate of a flight's windows (:class:`~.fusion.WindowFusion`).
 
     The 14 identifiable quantities follow a random walk with 1-sigma
-    :data:`FUSION_RANDOM_WALK` x |q of the preset model| per window; each window's estimate and
+    :data:`FUSION_RANDOM_WALK` x |q of the preset model| per window, and move between windows
+    as the a-priori database's build-up terms do at the windows' operating points, each term
+    scaled by a trend factor the filter learns; each window's estimate and
     its covariance is one measurement.  :meth:`update` returns the fused estimate after that
     window as a :class:`WindowEstimate` (algorithm ``fused_<method>``; fitness: the fused
     parameters' fitness on that window, with the window's ``segment``; evaluations: the windows
@@ -202,11 +202,10 @@ class EstimateFusion:
     vehicle the innovation test detects are counted (``changes``); :meth:`reset` starts over.
     """
 
-    def __init__(self, random_walk=FUSION_RANDOM_WALK,
-                 variation_uncertainty=DEFAULT_APRIORI.variation_uncertainty):
-        self._fusion = fusion_filter(random_walk)
-        self.variation_uncertainty = float(variation_uncertainty)
-        self._model = None
+    def __init__(self, random_walk=FUSION_RANDOM_WALK, a_priori=DEFAULT_APRIORI):
+        self._fusion = fusion_filter(random_walk, a_priori)
+        self.a_priori = a_priori
+        self._terms = None
 
     @property
     def rejected(self):
@@ -226,31 +225,36 @@ class EstimateFusion:
     def reset(self):
         """Forget the windows fused (a new flight, a replay restarted, other settings)."""
         self._fusion.reset()
-        self._model = None
+        self._terms = None
+
+    def fuse(self, identifiable, covariance, budget=None, centre=None):
+        """Fuse a window's q (14,), its covariance and budget; return the :class:`FusedEstimate`.
+
+        ``centre`` (10,): the window's mean features (equation error's expansion point, None:
+        unknown); the change of the build-up terms from the last window's to this one's is
+        the fusion's drift (:mod:`.fusion`).
+        """
+        terms = None if centre is None else self.a_priori.build_up(centre)
+        drift = None if terms is None or self._terms is None else terms - self._terms
+        fused = self._fusion.update(identifiable, covariance, budget, drift)
+        if terms is not None:
+            self._terms = terms
+        return fused
 
     def update(self, estimate, times, states, inputs, segment=None, fixed_matrix=None):
         """Fuse ``estimate`` of the window (times, states, inputs); return the fused estimate.
 
-        The a-priori model's change of the quantities between this window's operating point
-        and the last one's is the fusion's drift (:mod:`.fusion`), where the estimates say
-        (``info['split']``, equation error's expansion point).
+        The a-priori build-up terms' change between this window's operating point and the
+        last one's is the fusion's drift (:mod:`.fusion`), where the estimates say
+        (``info['centre']``, equation error's expansion point).
         """
         started = time.perf_counter()
         if estimate.identifiable_covariance is None:
             self._fusion.rejected += 1
             fused = None
         else:
-            drift = drift_std = None
-            expansion = estimate.info.get('split')
-            model = None if expansion is None else to_identifiable(expansion)
-            if model is not None and self._model is not None:
-                drift = model - self._model
-                drift_std = self.variation_uncertainty * np.abs(drift)
-            fused = self._fusion.update(estimate.identifiable, estimate.identifiable_covariance,
-                                        estimate.common_factors, drift, drift_std,
-                                        estimate.info.get('structure_covariance'))
-            if model is not None:
-                self._model = model
+            fused = self.fuse(estimate.identifiable, estimate.identifiable_covariance,
+                              estimate.budget, estimate.info.get('centre'))
         if fused is None or fused.estimate is None:
             return None
         # a21, a22 as the window's own estimate splits them (the a-priori model's convention)

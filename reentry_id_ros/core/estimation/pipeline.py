@@ -32,7 +32,7 @@ from ..windowing import sample_spacing
 from .a_priori import DEFAULT_APRIORI
 from .equation_error import equation_error
 from .fitness import WindowFitness
-from .fusion import common_covariance
+from .fusion import ErrorBudget
 from .optimisers import minimise, output_error_lm
 from .output_error import identifiable_covariance
 
@@ -64,13 +64,8 @@ class PipelineEstimate:
     wall_s: float
     stage: str                      # which estimate was published: 'ee', 'combined', 'oe'
     info: dict = field(default_factory=dict)
-    #: the errors common to a flight's windows, {label: (14,)} (:mod:`.equation_error`)
-    common_factors: dict = field(default_factory=dict)
-
-    @property
-    def common_covariance(self):
-        """Return the part of ``covariance`` the common errors make (14, 14)."""
-        return common_covariance(self.common_factors, N_IDENTIFIABLE)
+    #: ``covariance`` in the parts fusion treats apart (:class:`~.fusion.ErrorBudget`)
+    budget: ErrorBudget = None
 
 
 def identify_window_pipeline(times, states, inputs, imu, sensors, *, seed=1, index=0,
@@ -101,12 +96,13 @@ def identify_window_pipeline(times, states, inputs, imu, sensors, *, seed=1, ind
     fixed = ee.info['fixed'] if fixed_matrix is None else fixed_matrix
     info = {'ee_identifiable': ee.identifiable, 'ee_covariance': ee.covariance,
             'ee_wall_s': ee.wall_s, 'names': IDENTIFIABLE_NAMES, 'split': split,
+            'centre': ee.info['centre'],
             'air_data_delay': ee.info['air_data_delay'], **adequacy_info(ee, sensors)}
     window = WindowFitness(states, inputs, dt, fixed, segment=segment)
     q_oe, evaluations = _output_error_stages(window, ee, split, stages, info, seed=seed,
                                              population=population, iterations=iterations,
                                              box_sigma=box_sigma, lm_iterations=lm_iterations)
-    published, covariance, common, stage = _publication(window, ee, q_oe, split, combine,
+    published, covariance, budget, stage = _publication(window, ee, q_oe, split, combine,
                                                         info)
     parameters = to_parameters(published, split)
     standard_errors, sum_errors = published_uncertainty(np.nan_to_num(covariance, nan=np.inf))
@@ -115,7 +111,7 @@ def identify_window_pipeline(times, states, inputs, imu, sensors, *, seed=1, ind
     return PipelineEstimate(index, float(times[0]), float(times[-1]), 'pipeline', parameters,
                             standard_errors, published[_SUMS], sum_errors,
                             published, covariance, fitness, evaluations,
-                            time.perf_counter() - started, stage, info, common)
+                            time.perf_counter() - started, stage, info, budget)
 
 
 def adequacy_info(ee, sensors):
@@ -159,13 +155,15 @@ def _output_error_stages(window, ee, split, stages, info, *, seed, population, i
 
 
 def _publication(window, ee, q_oe, split, combine, info):
-    """Return (q, covariance, its common errors {label: (14,)}, stage) ("Publication rule").
+    """Return (q, covariance, its :class:`~.fusion.ErrorBudget`, stage) ("Publication rule").
 
-    Output error's Cramer-Rao covariance is all sensor noise: the combination's common part is
-    equation error's, carried through the combination's weights.
+    Output error's Cramer-Rao covariance is all sensor noise, the window's own: the
+    combination's budget is equation error's through the combination's weights, with output
+    error's covariance through its own weights added to the noise.
     """
+    published_ee = ee.identifiable, ee.covariance, ee.budget, 'ee'
     if q_oe is None:
-        return ee.identifiable, ee.covariance, ee.common_factors, 'ee'
+        return published_ee
     c_oe = identifiable_covariance(window, q_oe, split)
     info['oe_covariance'] = c_oe
     difference = q_oe - ee.identifiable
@@ -176,12 +174,12 @@ def _publication(window, ee, q_oe, split, combine, info):
     limit = float(stats.chi2.ppf(CONSISTENCY_PROBABILITY, N_IDENTIFIABLE))
     info.update(consistency_chi2=chi2, consistency_limit=limit)
     if not combine:
-        return q_oe, c_oe, {}, 'oe'
+        return q_oe, c_oe, ErrorBudget(c_oe, np.zeros_like(c_oe), {}), 'oe'
     if chi2 > limit:
-        return ee.identifiable, ee.covariance, ee.common_factors, 'ee'
+        return published_ee
     i_ee, i_oe = np.linalg.inv(ee.covariance), np.linalg.inv(c_oe)
     covariance = np.linalg.inv(i_ee + i_oe)
     covariance = 0.5 * (covariance + covariance.T)
-    weight = covariance @ i_ee
-    return (covariance @ (i_ee @ ee.identifiable + i_oe @ q_oe), covariance,
-            {label: weight @ f for label, f in ee.common_factors.items()}, 'combined')
+    budget = ee.budget.weighted(covariance @ i_ee, covariance @ i_oe, c_oe)
+    return (covariance @ (i_ee @ ee.identifiable + i_oe @ q_oe), covariance, budget,
+            'combined')
