@@ -87,8 +87,10 @@ def test_the_air_data_lag_is_found_from_the_data_and_is_the_same_online_and_offl
 
 
 def _fusion_run(change_at=None, windows=20, seed=0, follows=1.0):
-    """Fuse a synthetic flight: quantities that follow ``follows`` x a model's trend (one
-    build-up term per quantity) plus a constant offset."""
+    """Fuse a synthetic flight: quantities that follow ``follows`` x a model's trend.
+
+    One build-up term per quantity, plus a constant offset.
+    """
     rng = np.random.default_rng(seed)
     sigma = np.full(3, 0.01)
     fusion = WindowFusion(3, np.zeros(3), trends=3)

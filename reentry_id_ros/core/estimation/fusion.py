@@ -1,50 +1,54 @@
-"""Fusion of window estimates across windows: information-weighted update, random-walk model.
+"""Fusion of window estimates across windows: a Kalman filter with considered common errors.
 
-The parameters (the 14 identifiable quantities, :mod:`.identifiable`) are modelled as a random
-walk from one window to the next, q_{w+1} = q_w + e_w with e_w ~ N(0, Q) (Q = diag of
-``random_walk_std`` squared), and each window's estimate z_w as a measurement of q_w with its
-published covariance R_w.  The fused estimate is then the Kalman filter of that model:
+The 14 identifiable quantities q (:mod:`~..model.parameters`) move from one window to the next
+as the a-priori database's build-up terms do at the windows' operating points, each term scaled
+by a trend factor b_k of the vehicle, plus a random walk: q_w = q_{w-1} + D_w^T b + e_w,
+D_w (m, p) each term's change of q since the last window, e_w ~ N(0, Q) (Q = diag of
+``random_walk_std`` squared).  The state is (q, b); b starts at 1 with 1-sigma ``trend_std``
+and walks by :data:`TREND_WALK` per window.  Each window's estimate z_w is a measurement of q_w
+whose covariance comes in the parts of its :class:`ErrorBudget`.  A vehicle whose terms are
+each the database's times a factor (the usual update of a database from flight) moves exactly
+so: the filter learns the factors (a vehicle that does not follow the database's trend at all,
+the reduced model, drives them to 0), and the windows' estimates are never pulled toward a
+trend the vehicle does not have.  Chosen over recursive least squares with a forgetting factor
+because the windows already come with covariances: the update weighs each window by its own
+information (a window the gusts spoil counts little), and Q and the trend factors state in
+parameter units how the aerodynamics may move, where a forgetting factor discounts every
+direction alike.  With Q = 0 and no trend the fused covariance after w windows of equal R is
+R / w (tested).
 
-    predict  P^- = P + Q
-    update   P = ((P^-)^-1 + R_w^-1)^-1,  q = P ((P^-)^-1 q^- + R_w^-1 z_w)
+**Errors common to the windows** (the Schmidt-Kalman, "consider", filter; Jategaonkar, ch. 4).
+Each common error l (an a-priori entry of the database, a considered sensor bias) moves window
+w's estimate by f_w,l per unit (1-sigma), the same error in every window; the fused state moves
+by s_l per unit.  With H = [I 0], the innovation nu = z_w - H x^- has the covariance
+S = H P^- H^T + R_w + sum_l (f_w,l - H s_l)(f_w,l - H s_l)^T (what prior and window share
+cancels), the gain is K = (P^- H^T + sum_l s_l (H s_l - f_w,l)^T) S^-1, and
 
-i.e. the information-weighted mean of the windows, with older windows discounted through Q
-(computed in the equivalent Kalman-gain form K = P^- (P^- + R_w)^-1 with the Joseph update,
-scaled to unit diagonal, so that covariances many decades apart lose no digits).
-Chosen over recursive least squares with a forgetting factor because the windows already come
-with covariances: the update weighs each window by its own information (a window the gusts spoil
-counts little), and Q states in parameter units how fast the aerodynamics may drift (Mach falls
-by about 0.01 per 1.5 s window), where a forgetting factor discounts every direction alike.
-With Q = 0 the fused covariance after w windows of equal R is R / w (tested).
-A window whose estimate or covariance is not finite, or not positive definite, is rejected and
-counted (:attr:`FusedEstimate.rejected`); the fused state is left as it was.
+    x = x^- + K nu,  P = (I - K H) P^- (I - K H)^T + K R_w K^T,  s_l = (I - K H) s_l + K f_w,l
 
-**Errors common to the windows.**  Part of a window's covariance does not average out over
-windows: the a-priori model's errors, a sensor bias (``common``, :mod:`.equation_error`), each
-given as its 1-sigma move f_w,l of the window's estimate, C_w = sum_l f_w,l f_w,l^T; the same
-label l is the same error delta_l in every window.  The filter weighs the windows by the rest,
-R_w - C_w, and carries each common error through its own weights (the "consider" filter of
-Schmidt; Jategaonkar, ch. 4): the fused estimate q = (I - K) q^- + K z_w moves by
-s_l = (I - K) s_l^- + K f_w,l per unit delta_l, and the published covariance is
-P + sum_l s_l s_l^T.  Fusing twenty windows that share a bias does not claim to know it twenty
-times better; an error that moves each window's estimate differently (an a-priori entry whose
-regressor changes from window to window) partly cancels, as it does in the fused estimate.
+with R_w the window's own noise; the published covariance is H P H^T + sum_l H s_l s_l^T H^T +
+the latest window's structure widening (the coloured-residual bound repeats with the
+excitation: it is not averaged).  Fusing twenty windows that share a bias does not claim to
+know it twenty times better; an error that moves each window's estimate differently (an
+a-priori entry whose regressor changes from window to window) partly cancels, as it does in
+the fused estimate.  Solved in coordinates scaled to unit diagonal: window covariances span
+many decades (1e-20 relative for noise-free data).
 
-**Derivatives that move with the operating point.**  A window's local derivatives change with
-its alpha, Mach and mean deflections (the aileron's roll power with the elevator's mean
-deflection by more than ten of its window sigmas from one window to the next, measured).  The
-prediction takes the a-priori model's change between the windows' operating points as a known
-drift d_w, with 1-sigma ``drift_std`` (the model's variation uncertainty):
-q^- = q + d_w, P^- = P + Q + diag(drift_std^2); the filter estimates the vehicle's offset from
-the model's trend.
+**Innovations larger than allowed.**  Where a quantity's mean squared innovation z over the
+windows fused (since the start or the last change) exceeds the 95 % point of its distribution
+for calibrated windows, its fused 1-sigma is scaled by its root (:attr:`WindowFusion.
+innovation_factor`): windows that disagree more than their covariances allow widen the fused
+interval, never narrow it.
 
-**A vehicle that changes.**  Each quantity's innovation (z_w - q^-)_i is tested against its
-variance (P^- + R_w)_ii: any |z| above :data:`CHANGE_SIGMA` is a detected change (a damaged
-surface, a new flight phase) -- a per-quantity test, since a change is usually in a few
-quantities and the full chi^2 dilutes it: P is inflated by :data:`CHANGE_INFLATION` before the
-update, so the fused estimate re-converges on the windows after the change, and the detection
-is counted (:attr:`FusedEstimate.changes`).  :meth:`reset` forgets everything (a new flight, a
-replay restarted, other settings).
+**A vehicle that changes.**  Each quantity's innovation is tested against its variance S_ii:
+any |z| above :data:`CHANGE_SIGMA` is a detected change (a damaged surface, a new flight phase)
+-- a per-quantity test, since a change is usually in a few quantities and the full chi^2
+dilutes it: the prior's part of the state (and its moves by the common errors) is inflated by
+:data:`CHANGE_INFLATION` before the update, so the fused estimate re-converges on the windows
+after the change, and the detection is counted (:attr:`FusedEstimate.changes`).  A window whose
+estimate or covariance is not finite, or not positive definite, is rejected and counted
+(:attr:`FusedEstimate.rejected`): the state is predicted to it and not updated.  :meth:`reset`
+forgets everything (a new flight, a replay restarted, other settings).
 """
 from dataclasses import dataclass
 
@@ -89,12 +93,15 @@ class ErrorBudget:
 
     @property
     def covariance(self):
-        """Return the whole covariance (p, p)."""
+        """Return own + structure + the common errors' outer products (p, p)."""
         return self.own + self.structure + common_covariance(self.common, len(self.own))
 
     def weighted(self, weight, other_weight=None, other_own=None):
-        """Return the budget of ``weight`` @ this estimate (+ ``other_weight`` @ an estimate
-        whose whole covariance ``other_own`` is its own)."""
+        """Return the budget of a linear combination of this estimate and another.
+
+        The combination is ``weight`` @ this estimate + ``other_weight`` @ an estimate whose
+        whole covariance ``other_own`` is its own (None: no other).
+        """
         own = weight @ self.own @ weight.T
         if other_weight is not None:
             own = own + other_weight @ other_own @ other_weight.T
@@ -263,7 +270,7 @@ class WindowFusion:
         return self._state()
 
     def _correct(self, z, r, common):
-        """The Schmidt-Kalman (consider) update with window ``z``, own ``r``, ``common``."""
+        """Update with window ``z``, its own noise ``r`` and ``common`` (Schmidt-Kalman)."""
         p = self.size
         zero = np.zeros(p)
         labels = sorted(self.common.keys() | common.keys())
