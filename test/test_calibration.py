@@ -13,7 +13,8 @@ quantities over W windows (or flights), z = e / sqrt(diag C):
   with |z| <= 2 in :data:`TWO_SIGMA_BAND`: for Gaussian errors those hold when the true error
   sigma is between 0.71 and 1.10 of the published one (around exact calibration, 68.3 % and
   95.4 %, more room on the conservative side: the identifier considers sensor biases and
-  a-priori model errors a world may not have; measured here: 73-78 % and 97-98 %);
+  a-priori model errors a world may not have; measured here: 73-78 % and 97-98 % per window,
+  77 % and 98.5 % for the fused estimates of 24 flights);
 * each quantity's own 2-sigma coverage at least the binomial 99.9 % lower band of
   :data:`QUANTITY_COVERAGE` (for W = 60: 37 of 60).
 
@@ -21,7 +22,8 @@ A covariance doubled (sigma x 1.41) pushes the 1-sigma share above its band (to 
 here), a halved one pulls the 2-sigma share below its own (to 0.90-0.92): the accepted range of
 the error ratio (0.71-1.10) is narrower than a factor 1.41 on each side of where the estimator
 sits, and ``test_the_checks_fail_*`` shows both for equation error and the pipeline's published
-estimate, and for the fused estimate after each flight's last window.
+estimate, and for the fused estimate after each flight's last window (halved: 0.59 and 0.92,
+both below their bands).
 """
 import numpy as np
 import pytest
