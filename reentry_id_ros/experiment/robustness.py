@@ -192,7 +192,9 @@ def summarise(results, world, wind):
     covered = np.abs(q - truth) <= 2.0 * sigma
     fused_covered = np.abs(fused_q - truth) <= 2.0 * fused_sigma
     error = np.abs(q / truth - 1.0)
-    last = [f['windows'][-1] for f in flights if f['windows']]
+    # each flight's last window the study scores (a vehicle out of control is not)
+    last = [used[-1] for used in ([r for r in f['windows'] if r['used']] for f in flights)
+            if used]
     summary = {
         'world': world, 'wind': wind, 'flights': len(flights), 'windows': len(rows),
         'excluded': sum(1 for f in flights for r in f['windows'] if not r['used']),

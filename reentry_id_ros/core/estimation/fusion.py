@@ -284,7 +284,8 @@ class WindowFusion:
         apart = window - before[:, :p]
         spread = predicted[:p, :p] + r + apart.T @ apart
         z_scores = innovation / np.sqrt(np.diag(spread))
-        self.innovation_chi2 = float(np.max(np.abs(z_scores))) ** 2
+        # against the spread the windows so far have shown (a change is what they have not)
+        self.innovation_chi2 = float(np.max(np.abs(z_scores / self.innovation_factor))) ** 2
         if self.detect_changes and self.innovation_chi2 > CHANGE_SIGMA ** 2:
             self.changes += 1
             self.nis = []
