@@ -132,3 +132,20 @@ def test_identify_command_refuses_unusable_input_in_one_line(tmp_path, content):
     assert done.returncode == 2
     assert 'Traceback' not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_scaled_inverse_keeps_the_digits_of_small_entries():
+    from reentry_id_ros.core.estimation.uncertainty import scaled_inverse
+    # a well-conditioned correlation matrix seen in units 1e-6 .. 1e3 apart: the scaled
+    # inverse is the exact inverse of the correlation, rescaled (closed form), to 1e-12
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(8, 8))
+    correlation = a @ a.T + 8 * np.eye(8)
+    d = np.sqrt(np.diag(correlation))
+    correlation = correlation / np.outer(d, d)
+    units = 10.0 ** np.linspace(-6, 3, 8)
+    matrix = correlation * np.outer(units, units)
+    expected = np.linalg.inv(correlation) / np.outer(units, units)
+    inverse = scaled_inverse(matrix)
+    np.testing.assert_allclose(inverse, expected, rtol=1e-12)
+    assert np.array_equal(inverse, inverse.T)

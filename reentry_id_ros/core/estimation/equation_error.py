@@ -71,6 +71,7 @@ from .reconstruction import (air_data_delay, aligned, delay_scores, high_frequen
                              imu_high_frequency_noise, Reconstruction)
 from .regression import (checked_telemetry, design, equation_of_rows, EQUATIONS, N_ENTRIES,
                          row_noise, sample_rows)
+from .uncertainty import scaled_inverse
 
 _DEG = np.pi / 180.0
 #: Slot of vec(K) of each identifiable quantity (a sum's slot holds the sum).
@@ -549,10 +550,7 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
     expected = sum(predicted.values(), np.zeros(len(EQUATIONS)))
     factor = np.sqrt(np.maximum(1.0, observed / np.maximum(expected, 1e-300)))
     g = np.einsum('e,iep->ip', factor, gradients)
-    # inverted in coordinates scaled to unit diagonal (the unknowns' scales span decades)
-    unit = 1.0 / np.sqrt(np.diag(information))
-    inverse = unit[:, None] * np.linalg.inv(information * np.outer(unit, unit)) * unit[None, :]
-    inverse = 0.5 * (inverse + inverse.T)
+    inverse = scaled_inverse(information)
     noise = inverse @ g.T @ g @ inverse
     covariance = noise + inverse @ np.diag(window.prior) @ inverse
     coloured = coloured_residual_covariance(

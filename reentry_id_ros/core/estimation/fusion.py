@@ -37,8 +37,9 @@ many decades (1e-20 relative for noise-free data).
 **Innovations larger than allowed.**  Where a quantity's mean squared innovation z over the
 windows fused (since the start or the last change) exceeds the 95 % point of its distribution
 for calibrated windows, its fused 1-sigma is scaled by its root (:attr:`WindowFusion.
-innovation_factor`): windows that disagree more than their covariances allow widen the fused
-interval, never narrow it.
+innovation_factor`), up to the latest window's own 1-sigma: windows that disagree more than
+their covariances allow widen the fused interval, never narrow it, and fusing never leaves an
+estimate less certain than the window it ends with.
 
 **A vehicle that changes.**  Each quantity's innovation is tested against its variance S_ii:
 any |z| above :data:`CHANGE_SIGMA` is a detected change (a damaged surface, a new flight phase)
@@ -171,6 +172,7 @@ class WindowFusion:
         self.windows = 0
         self.innovation_chi2 = None
         self.nis = []
+        self.window_variance = np.full(self.size, np.inf)   # the latest window's
 
     @property
     def estimate(self):
@@ -192,7 +194,11 @@ class WindowFusion:
         if self.covariance is not None:
             moves = np.array(list(self.common.values())).reshape(-1, p + self.trends)[:, :p]
             covariance = self.covariance[:p, :p] + moves.T @ moves + self.structure
-            covariance = covariance * np.outer(self.innovation_factor, self.innovation_factor)
+            # widened where the windows disagree, up to the latest window's own variance: fusing
+            # never leaves an estimate less certain than the window it ends with
+            room = np.sqrt(np.maximum(self.window_variance / np.diag(covariance), 1.0))
+            factor = np.minimum(self.innovation_factor, room)
+            covariance = covariance * np.outer(factor, factor)
         return FusedEstimate(None if self.state is None else self.estimate.copy(),
                              covariance, self.windows, self.rejected, self.changes,
                              self.innovation_chi2)
@@ -266,6 +272,7 @@ class WindowFusion:
             self._predict(drift, drift_std)
             self._correct(z, r, common)
         self.structure = np.array(budget.structure, dtype=float)
+        self.window_variance = np.diag(total).copy()
         self.windows += 1
         return self._state()
 

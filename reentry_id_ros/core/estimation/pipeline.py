@@ -35,6 +35,7 @@ from .fitness import WindowFitness
 from .fusion import ErrorBudget
 from .optimisers import minimise, output_error_lm
 from .output_error import identifiable_covariance
+from .uncertainty import scaled_inverse
 
 #: Stages of the default pipeline, in order.
 STAGES = ('ee', 'lfpio', 'lm')
@@ -177,9 +178,8 @@ def _publication(window, ee, q_oe, split, combine, info):
         return q_oe, c_oe, ErrorBudget(c_oe, np.zeros_like(c_oe), {}), 'oe'
     if chi2 > limit:
         return published_ee
-    i_ee, i_oe = np.linalg.inv(ee.covariance), np.linalg.inv(c_oe)
-    covariance = np.linalg.inv(i_ee + i_oe)
-    covariance = 0.5 * (covariance + covariance.T)
+    i_ee, i_oe = scaled_inverse(ee.covariance), scaled_inverse(c_oe)
+    covariance = scaled_inverse(i_ee + i_oe)
     budget = ee.budget.weighted(covariance @ i_ee, covariance @ i_oe, c_oe)
     return (covariance @ (i_ee @ ee.identifiable + i_oe @ q_oe), covariance, budget,
             'combined')

@@ -1,5 +1,8 @@
 """Cramer-Rao bounds of an output-error estimate, and of the identifiable sums of eq. (4).
 
+:func:`scaled_inverse` inverts an information or covariance matrix whose entries span many
+decades (the unknowns' units) without losing digits.
+
 The information matrix of output error with Gaussian white measurement noise is
 M = J^T J / sigma^2, J the (noise-scaled) output sensitivities; the Cramer-Rao bound of the
 parameters is M^-1 (Jategaonkar, *Flight Vehicle System Identification*, 2nd ed., sec. 4.x;
@@ -11,6 +14,19 @@ determined, their parts lie in the null space of J and get infinite standard err
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+def scaled_inverse(matrix):
+    """Return the inverse of a symmetric positive-definite ``matrix``, symmetric.
+
+    Inverted in coordinates scaled to unit diagonal: the quantities' scales span decades
+    (a11 about 1e-2, a53 about 1e-5), where a plain inverse keeps only a few digits of the
+    small entries and is not symmetric to them.
+    """
+    matrix = np.asarray(matrix, dtype=float)
+    unit = 1.0 / np.sqrt(np.diag(matrix))
+    inverse = unit[:, None] * np.linalg.inv(matrix * np.outer(unit, unit)) * unit[None, :]
+    return 0.5 * (inverse + inverse.T)
 
 
 @dataclass
