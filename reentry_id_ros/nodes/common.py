@@ -29,6 +29,7 @@ import math
 import os
 import signal
 import sys
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Sequence
 
@@ -228,22 +229,24 @@ def topic_list_check(known_topics):
 
 
 # --- start and end ------------------------------------------------------------------------
-def start_node(node_class, args=None, whole_callbacks=False):
+def start_node(node_class, args=None):
     """``rclpy.init`` and make the node; None (one line on stderr, rclpy shut down) if it cannot.
 
     The Fast DDS profile (:func:`~.processes.use_fastdds_profiles`) and the OpenMP wait policy
     are set first. A :class:`StartupError` (a bad parameter value, an unusable file) is the
     line ``<node>: error: <reason>``; the caller returns :data:`EXIT_CONFIGURATION`.
 
-    ``whole_callbacks`` (the recorder): the first SIGINT does not raise KeyboardInterrupt in the
-    middle of a callback; rclpy's handler, which calls Python's, still shuts the context down,
-    so the spin ends between two callbacks. A second SIGINT raises it (a forced stop).
+    The first SIGINT does not raise KeyboardInterrupt in the middle of a callback or of rclpy's
+    own code; rclpy's handler, which calls Python's, still shuts the context down, so the spin
+    ends between two callbacks. A second SIGINT raises it (a forced stop).  In the main thread
+    only (Python's signal handlers are the main thread's); elsewhere Python's stays.
     """
     use_fastdds_profiles()
     # numba's OpenMP workers spin while idle by default; on a loaded machine (the nodes share
     # the cores) that made a parallel kernel ~30x slower.
     os.environ.setdefault('OMP_WAIT_POLICY', 'PASSIVE')
-    if whole_callbacks:     # before rclpy.init: rclpy's handler chains to this one
+    if threading.current_thread() is threading.main_thread():
+        # before rclpy.init: rclpy's handler chains to this one
         signal.signal(signal.SIGINT, _raise_on_second_sigint)
     rclpy.init(args=args)
     try:
@@ -254,7 +257,7 @@ def start_node(node_class, args=None, whole_callbacks=False):
         return None
 
 
-def spin_node(node_class, args=None, whole_callbacks=False):
+def spin_node(node_class, args=None):
     """Start ``node_class`` (:func:`start_node`), spin it until it is done; return the exit status.
 
     The ros2/demos idiom: spin until the node's ``done`` future completes, a signal
@@ -262,7 +265,7 @@ def spin_node(node_class, args=None, whole_callbacks=False):
     and ``try_shutdown``. The status is the node's ``exit_status``
     (:attr:`ReentryNode.exit_status`); :data:`EXIT_CONFIGURATION` when it could not start.
     """
-    node = start_node(node_class, args, whole_callbacks=whole_callbacks)
+    node = start_node(node_class, args)
     if node is None:
         return EXIT_CONFIGURATION
     try:
@@ -278,7 +281,7 @@ def spin_node(node_class, args=None, whole_callbacks=False):
     return node.exit_status
 
 
-def node_process(node_class, whole_callbacks=False):
+def node_process(node_class):
     """Return ``(main, entry_point)`` of the module of ``node_class``, a :class:`ReentryNode`.
 
     ``main(args=None)`` is the ROS 2 demos' (:func:`spin_node`) and returns the exit status;
@@ -288,7 +291,7 @@ def node_process(node_class, whole_callbacks=False):
     name = node_class.NODE_NAME
 
     def main(args=None):
-        return spin_node(node_class, args, whole_callbacks=whole_callbacks)
+        return spin_node(node_class, args)
 
     def entry_point():
         run_as_process(main)

@@ -359,12 +359,7 @@ class RecorderNode(ReentryNode, name=NODE_NAME, specs=SPECS):
         return EXIT_FAILURE if self._failed is not None else EXIT_OK
 
 
-# A KeyboardInterrupt (rclpy's SIGINT handling chains to Python's) cut a callback short:
-# measured, SIGINT mid-stream (simulator at rate 0) lost the message being written in 2 of
-# 30 stops, and one landing in the MCAP writer's chunk finalisation loses or damages the
-# chunk (297 of 400 interrupted BagWriter loops). So the first SIGINT does not raise here;
-# it stops the spin between callbacks, as SIGTERM does.
-main, entry_point = node_process(RecorderNode, whole_callbacks=True)
+main, entry_point = node_process(RecorderNode)
 
 if __name__ == '__main__':
     entry_point()
