@@ -78,7 +78,8 @@ def cramer_rao(jacobian, residual, dof=None, rcond=None, null_tolerance=1e-8, si
     if dof <= 0:
         raise ValueError('need more residuals than parameters (dof > 0)')
     sigma2 = float(r @ r) / dof if sigma2 is None else float(sigma2)
-    _, s, vt = np.linalg.svd(jac, full_matrices=True)
+    # only s and V are used: the thin SVD (U is m x p, not m x m; m is samples x outputs)
+    _, s, vt = np.linalg.svd(jac, full_matrices=False)
     if rcond is None:
         rcond = max(m, p) * np.finfo(float).eps
     s_full = np.zeros(p)
