@@ -5,7 +5,7 @@ One node runs as ``python -m reentry_id_ros.nodes.<node> --ros-args ...`` in its
 with its output in a log file.  On Linux a node also gets SIGTERM when its supervisor dies,
 however it dies (a SIGKILL from a test's timeout included): no node outlives the demo.  SIGTERM
 rather than SIGINT: the kernel may send the signal once per thread of the dying supervisor,
-and a second SIGINT is a forced stop to the recorder (nodes/common.py).
+and a node's second SIGINT is a forced stop (nodes/common.py).
 
 The caller passes the environment, which must carry the project's ROS settings
 (:func:`ros_environment`: LOCALHOST discovery, its own domain).  The Fast DDS profile

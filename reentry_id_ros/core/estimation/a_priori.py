@@ -30,7 +30,7 @@ from ..simulation.trim import reference_model, trim
 RELATIVE_UNCERTAINTY = 0.2
 #: Relative 1-sigma of how the database's derivatives change away from the reference point: of
 #: its second-order terms (:meth:`AprioriModel.curvature`) and of each first-order entry's
-#: change from the trim tangent (:meth:`AprioriModel.prior_sigma`).  A database's trends with
+#: change from the trim tangent (:meth:`AprioriModel.prior_errors`).  A database's trends with
 #: alpha, Mach and the surfaces are far less certain than its values at the point it was built
 #: around (measured: a vehicle whose pitching moment's Mach slope stays at its trim value, the
 #: reduced model, is 1-3x that change away from the database's at the window: docs/robustness.md).
@@ -76,6 +76,11 @@ class AprioriModel:
             return preset_model()
         return tangent_model(np.asarray(centre, dtype=float))
 
+    @property
+    def build_up_terms(self):
+        """Return how many build-up terms the database has (:meth:`build_up`)."""
+        return 0 if self.database == 'reduced' else N_COMPONENTS
+
     def build_up(self, centre):
         """Return the identifiable quantities' parts from each build-up term (T, 14) at centre.
 
@@ -86,7 +91,7 @@ class AprioriModel:
         q = sum_k b_k row_k; the fusion learns the b_k from how q moves between windows
         (:mod:`.fusion`).  The reduced database has no terms: (0, 14).
         """
-        if self.database == 'reduced':
+        if not self.build_up_terms:
             return np.zeros((0, N_IDENTIFIABLE))
         centre = np.asarray(centre, dtype=float)
         whole = to_identifiable(tangent_model(centre)[0])
@@ -114,14 +119,6 @@ class AprioriModel:
         relative = np.concatenate([self.relative_uncertainty * values, np.zeros(len(terms))])
         variation = self.variation_uncertainty * np.concatenate([values - reference, terms])
         return relative, variation
-
-    def prior_sigma(self, fixed_entries, curvature):
-        """Return the prior 1-sigma of the entries of K (60,) then of the curvature terms (T,).
-
-        The two parts of :meth:`prior_errors` in quadrature: k_rel |v| and k_var |v - v_ref|
-        for an entry of K, k_var |value| for a second-order term.
-        """
-        return np.hypot(*self.prior_errors(fixed_entries, curvature))
 
     def curvature(self, centre):
         """Return (terms (T, 3) int, values (T,)): the database's second-order terms at centre.

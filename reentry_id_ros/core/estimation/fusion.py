@@ -56,6 +56,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from .uncertainty import unit_diagonal
+
 #: Innovation (in sigmas) of any quantity that is taken for a change of the vehicle: with 14
 #: quantities, 5 sigma is a false-alarm rate of 1e-5 per window for Gaussian errors.
 CHANGE_SIGMA = 5.0
@@ -128,13 +130,6 @@ class FusedEstimate:
         return np.sqrt(np.diag(self.covariance))
 
 
-def _scaled(matrix):
-    """Return (matrix scaled to unit diagonal, the scale sqrt(diag))."""
-    scale = np.sqrt(np.abs(np.diag(matrix)))
-    scale[scale == 0] = 1.0
-    return matrix / np.outer(scale, scale), scale
-
-
 class WindowFusion:
     """Recursive information-weighted fusion of window estimates (module docstring).
 
@@ -171,7 +166,7 @@ class WindowFusion:
             self._start(estimate, covariance, {})
         self.windows = 0
         self.innovation_chi2 = None
-        self.nis = []
+        self._innovations = (0, np.zeros(self.size))   # windows, sum of squared z since
         self.window_variance = np.full(self.size, np.inf)   # the latest window's
 
     @property
@@ -214,34 +209,31 @@ class WindowFusion:
         variance factor).
         """
         factor = np.ones(self.size)
-        if self.nis:
-            mean = np.mean(self.nis, axis=0)
-            limit = stats.chi2.ppf(INNOVATION_LEVEL, len(self.nis)) / len(self.nis)
+        count, squares = self._innovations
+        if count:
+            mean = squares / count
+            limit = stats.chi2.ppf(INNOVATION_LEVEL, count) / count
             factor[mean > limit] = np.sqrt(mean[mean > limit])
         return factor
 
-    def _predict(self, drift, drift_std):
+    def _predict(self, drift):
         """Move the state to this window: q^- = q + drift^T b (module docstring)."""
         p = self.size
         transition = np.eye(p + self.trends)
-        walk = self.random_walk_std ** 2
         if drift is not None:
             transition[:p, p:] = np.asarray(drift, dtype=float).T
-        if drift_std is not None:
-            walk = walk + np.asarray(drift_std, dtype=float) ** 2
         self.state = transition @ self.state
         self.covariance = transition @ self.covariance @ transition.T
-        self.covariance[:p, :p] += np.diag(walk)
+        self.covariance[:p, :p] += np.diag(self.random_walk_std ** 2)
         self.covariance[p:, p:] += np.eye(self.trends) * self.trend_walk_std ** 2
         self.common = {k: transition @ f for k, f in self.common.items()}
 
-    def update(self, estimate, covariance, budget=None, drift=None, drift_std=None):
+    def update(self, estimate, covariance, budget=None, drift=None):
         """Fuse one window's estimate (p,) with covariance (p, p); return the FusedEstimate.
 
         ``budget``: the :class:`ErrorBudget` of ``covariance`` (None: all of it the window's
-        own); ``drift`` (m, p) or None: each trend term's change of q since the last window,
-        ``drift_std`` (p,) or None: the 1-sigma of the vehicle's change beyond them.  A window
-        rejected still moves the fused estimate by the prediction.
+        own); ``drift`` (m, p) or None: each trend term's change of q since the last window.
+        A window rejected still moves the fused estimate by the prediction.
         """
         z = np.asarray(estimate, dtype=float)
         total = np.asarray(covariance, dtype=float)
@@ -259,17 +251,17 @@ class WindowFusion:
                     and r.shape == total.shape and np.all(np.isfinite(r))
                     and np.all(np.isfinite(budget.structure))):
                 raise np.linalg.LinAlgError('not finite')
-            np.linalg.cholesky(_scaled(0.5 * (total + total.T))[0])
-            np.linalg.cholesky(_scaled(r)[0])
+            np.linalg.cholesky(unit_diagonal(0.5 * (total + total.T))[0])
+            np.linalg.cholesky(unit_diagonal(r)[0])
         except np.linalg.LinAlgError:
             self.rejected += 1
             if self.state is not None:
-                self._predict(drift, drift_std)
+                self._predict(drift)
             return self._state()
         if self.state is None:
             self._start(z, r, common)
         else:
-            self._predict(drift, drift_std)
+            self._predict(drift)
             self._correct(z, r, common)
         self.structure = np.array(budget.structure, dtype=float)
         self.window_variance = np.diag(total).copy()
@@ -295,18 +287,19 @@ class WindowFusion:
         self.innovation_chi2 = float(np.max(np.abs(z_scores / self.innovation_factor))) ** 2
         if self.detect_changes and self.innovation_chi2 > CHANGE_SIGMA ** 2:
             self.changes += 1
-            self.nis = []
+            self._innovations = (0, np.zeros(p))
             predicted = predicted.copy()
             predicted[:p, :p] *= CHANGE_INFLATION
             before[:, :p] *= np.sqrt(CHANGE_INFLATION)
             apart = window - before[:, :p]
             spread = predicted[:p, :p] + r + apart.T @ apart
         else:
-            self.nis.append(z_scores ** 2)
+            count, squares = self._innovations
+            self._innovations = (count + 1, squares + z_scores ** 2)
         # K = Cov(prior error, innovation) S^-1, solved in coordinates scaled to unit diagonal:
         # window covariances span many decades (1e-20 relative for noise-free data)
         cross = predicted[:, :p] - before.T @ apart
-        spread, scale = _scaled(spread)
+        spread, scale = unit_diagonal(spread)
         gain = np.linalg.solve(spread, (cross / scale[None, :]).T).T / scale[None, :]
         keep = np.eye(size)
         keep[:, :p] -= gain

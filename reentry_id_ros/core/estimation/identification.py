@@ -183,7 +183,7 @@ def fusion_filter(random_walk=FUSION_RANDOM_WALK, a_priori=DEFAULT_APRIORI):
     """
     reference = to_identifiable(preset_model()[0])
     return WindowFusion(N_IDENTIFIABLE, random_walk * np.abs(reference),
-                        trends=len(a_priori.build_up(np.zeros(10))),
+                        trends=a_priori.build_up_terms,
                         trend_std=a_priori.variation_uncertainty)
 
 

@@ -1,7 +1,7 @@
 """Cramer-Rao bounds of an output-error estimate, and of the identifiable sums of eq. (4).
 
-:func:`scaled_inverse` inverts an information or covariance matrix whose entries span many
-decades (the unknowns' units) without losing digits.
+:func:`unit_diagonal` and :func:`scaled_inverse` solve and invert information and covariance
+matrices whose entries span many decades (the unknowns' units) without losing digits.
 
 The information matrix of output error with Gaussian white measurement noise is
 M = J^T J / sigma^2, J the (noise-scaled) output sensitivities; the Cramer-Rao bound of the
@@ -16,16 +16,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def unit_diagonal(matrix):
+    """Return (``matrix`` scaled to unit diagonal, the scale sqrt|diag|, 1 where it is 0)."""
+    matrix = np.asarray(matrix, dtype=float)
+    scale = np.sqrt(np.abs(np.diag(matrix)))
+    scale[scale == 0] = 1.0
+    return matrix / np.outer(scale, scale), scale
+
+
 def scaled_inverse(matrix):
     """Return the inverse of a symmetric positive-definite ``matrix``, symmetric.
 
-    Inverted in coordinates scaled to unit diagonal: the quantities' scales span decades
-    (a11 about 1e-2, a53 about 1e-5), where a plain inverse keeps only a few digits of the
-    small entries and is not symmetric to them.
+    Inverted in coordinates scaled to unit diagonal (:func:`unit_diagonal`): the quantities'
+    scales span decades (a11 about 1e-2, a53 about 1e-5), where a plain inverse keeps only a
+    few digits of the small entries and is not symmetric to them.
     """
-    matrix = np.asarray(matrix, dtype=float)
-    unit = 1.0 / np.sqrt(np.diag(matrix))
-    inverse = unit[:, None] * np.linalg.inv(matrix * np.outer(unit, unit)) * unit[None, :]
+    scaled, scale = unit_diagonal(matrix)
+    inverse = np.linalg.inv(scaled) / np.outer(scale, scale)
     return 0.5 * (inverse + inverse.T)
 
 
