@@ -298,3 +298,15 @@ def test_the_default_engine_follows_the_campaign_size(bags, tmp_path, capsys):
     assert code == 0
     assert 'serial engine (in-process) (default: 7 windows, fewer than the 40' \
         in capsys.readouterr().err
+
+
+def test_a_local_cluster_leaves_the_callers_environment_as_it_was(monkeypatch):
+    """The nanny's one-thread environment reaches the workers, not the caller's later children."""
+    monkeypatch.delenv('OPENBLAS_NUM_THREADS', raising=False)
+    monkeypatch.setenv('OMP_NUM_THREADS', '3')
+    with DaskEngine(workers=1) as engine:
+        seen = [o.value for o in engine.map(
+            lambda key: __import__('os').environ.get(key), ['OPENBLAS_NUM_THREADS'])]
+        assert 'OPENBLAS_NUM_THREADS' not in os.environ
+    assert seen == ['1']
+    assert 'OPENBLAS_NUM_THREADS' not in os.environ and os.environ['OMP_NUM_THREADS'] == '3'

@@ -113,11 +113,22 @@ class DaskEngine:
             n_workers = workers or len(os.sched_getaffinity(0)) or 1   # cores usable here
             # The scheduler serves HTTP (health, metrics) even without the dashboard: on a
             # free loopback port then, on 8787 (or the next free one) with it.
-            self._cluster = LocalCluster(
-                n_workers=n_workers, threads_per_worker=1, processes=True, host='127.0.0.1',
-                scheduler_kwargs=dict(dashboard=dashboard, dashboard_address='127.0.0.1:8787'
-                                      if dashboard else '127.0.0.1:0'),
-                silence_logs=silence_logs, env=dict(WORKER_ENVIRONMENT))
+            # a nanny writes its pre-spawn environment (one OpenMP, MKL and OpenBLAS thread)
+            # into this process's os.environ at each worker start: put the caller's back here
+            # and at close, or its later subprocesses inherit one BLAS thread and round LAPACK
+            # otherwise (seen on AVX2 machines)
+            import dask
+            self._saved = {k: os.environ.get(k) for k in set(WORKER_ENVIRONMENT) | set(
+                dask.config.get('distributed.nanny.pre-spawn-environ', {}))}
+            try:
+                self._cluster = LocalCluster(
+                    n_workers=n_workers, threads_per_worker=1, processes=True,
+                    host='127.0.0.1', scheduler_kwargs=dict(
+                        dashboard=dashboard,
+                        dashboard_address='127.0.0.1:8787' if dashboard else '127.0.0.1:0'),
+                    silence_logs=silence_logs, env=dict(WORKER_ENVIRONMENT))
+            finally:
+                self._restore_environment()
             try:
                 self.client = Client(self._cluster)
             except BaseException:
@@ -180,11 +191,19 @@ class DaskEngine:
             if pending:
                 self.client.cancel([future for _, future in pending.values()], force=True)
 
+    def _restore_environment(self):
+        for key, value in self._saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
     def close(self):
         """Disconnect; shut the local cluster down if this engine started it."""
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()
+            self._restore_environment()
 
     def __enter__(self):
         return self
