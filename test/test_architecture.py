@@ -10,7 +10,7 @@ MAX_FUNCTION_LINES = 80
 #: The layers of docs/architecture.md, lowest first: a module imports its own layer and those
 #: below it only.
 LAYERS = ('core.numerics', 'core.model', 'core.simulation', 'core.windowing', 'core.estimation',
-          'io', 'campaign', 'experiment', 'nodes', 'commands')
+          'core.control', 'io', 'campaign', 'experiment', 'nodes', 'commands')
 ROS_MODULES = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'sensor_msgs',
                'diagnostic_msgs', 'rosgraph_msgs')
 

@@ -10,6 +10,10 @@ from reentry_id_ros.experiment.accuracy_study import (load_study_results, run_ac
                                                       SENSOR_CHOICES, StudySettings, TRUTH_MODELS,
                                                       write_study_report)
 from reentry_id_ros.experiment.report import load_results, RESULTS_FILE, write_report
+from reentry_id_ros.experiment.control_study import (ControlSettings,
+                                                     load_results as load_control,
+                                                     run_control_study, VEHICLES,
+                                                     write_report as write_control)
 from reentry_id_ros.experiment.robustness import (load_results as load_robustness,
                                                   RobustnessSettings, run_robustness_study,
                                                   WORLDS, write_report as write_robustness)
@@ -31,12 +35,13 @@ def _csv_choice(choices):
 
 def add_arguments(parser):
     """Add the ``bench`` options to its subparser."""
-    parser.add_argument('--study', choices=('paper', 'accuracy', 'robustness'),
+    parser.add_argument('--study', choices=('paper', 'accuracy', 'robustness', 'control'),
                         default='paper',
                         help="paper: the paper's comparison (Table 4, Figures 5-7); accuracy: "
                              "issue 10's accuracy study (docs/accuracy.md); robustness: the "
                              'default pipeline in worlds it was not built from '
-                             '(docs/robustness.md). Default paper')
+                             '(docs/robustness.md); control: three controllers in the loop '
+                             '(docs/control.md). Default paper')
     parser.add_argument('--runs', type=positive_int, default=50,
                         help='runs per wind level (paper: 50)')
     parser.add_argument('--algorithms', type=_csv_choice(BENCH_ALGORITHMS),
@@ -82,6 +87,11 @@ def add_arguments(parser):
     robust.add_argument('--worlds', type=_csv_choice(WORLDS), default=WORLDS,
                         help='comma-separated subset of ' + ','.join(WORLDS) + '; default all '
                              '(with --winds, --flights, default 3, and --windows, default 20)')
+    control = parser.add_argument_group('--study control')
+    control.add_argument('--vehicles', type=_csv_choice(VEHICLES), default=VEHICLES,
+                         help='comma-separated subset of ' + ','.join(VEHICLES) + '; default all '
+                              '(with --winds, default normal,strong, and --flights, default 3; '
+                              'docs/control.md)')
     parser.add_argument('--workers', type=positive_int, default=2,
                         help='worker processes of a local Dask cluster, each with one kernel '
                              'thread; 1 runs in-process with the kernel parallel over '
@@ -168,8 +178,32 @@ def run_robustness(args):
     return 1 if results['errors'] else 0
 
 
+def run_control(args):
+    """``reentry-id bench --study control``: run it, write its report into ``args.out``."""
+    if getattr(args, 'report_only', False):
+        return _report_only(load_control, write_control, args.out)
+    try:
+        settings = ControlSettings(vehicles=args.vehicles,
+                                   winds=args.winds or ('normal', 'strong'),
+                                   flights=args.flights,
+                                   seed=9500 if args.seed == 1 else args.seed,
+                                   workers=args.workers, scheduler=args.scheduler)
+        os.makedirs(args.out, exist_ok=True)
+    except (ValueError, OSError) as exc:
+        print(f'reentry-id: error: {exc}', file=sys.stderr)
+        return 2
+    results = run_control_study(settings, progress=not getattr(args, 'no_progress', False))
+    print(write_control(results, args.out))
+    print(f'bench --study control: {len(results["flights"])} flights '
+          f'({len(results["errors"])} failed) in {results["wall_s"]:.0f} s -> '
+          f'{os.path.join(args.out, "table.md")}', file=sys.stderr)
+    return 1 if results['errors'] else 0
+
+
 def run(args):
     """``reentry-id bench``: run, write the outputs into ``args.out``; return the exit code."""
+    if getattr(args, 'study', 'paper') == 'control':
+        return run_control(args)
     if getattr(args, 'study', 'paper') == 'accuracy':
         return run_study(args)
     if getattr(args, 'study', 'paper') == 'robustness':

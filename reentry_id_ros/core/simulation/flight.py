@@ -173,16 +173,19 @@ class FlightSimulator:
         """Tell whether all samples of the configured duration have been produced."""
         return self.index >= self.config.n_samples
 
-    def step(self):
+    def step(self, command=None):
         """Produce the sample at :attr:`time` and advance: returns (t, x, u, wind (6,)).
 
-        The measured IMU sample on the same stamp is left in :attr:`last_imu` (6,), the true
-        state and IMU in :attr:`last_true_state`, :attr:`last_true_imu`.
+        ``command`` (3,) deg: an external controller's deflections for this sample, in place of
+        the stability augmentation's (None: the augmentation flies); the excitation is added
+        to either.  The measured IMU sample on the same stamp is left in :attr:`last_imu`
+        (6,), the true state and IMU in :attr:`last_true_state`, :attr:`last_true_imu`.
         """
         cfg = self.config
         t = self.time
         x = self.state
-        u = self.augmentation.command(x) + cfg.excitation.deflection(t - cfg.start_time)
+        base = self.augmentation.command(x) if command is None else np.asarray(command, float)
+        u = base + cfg.excitation.deflection(t - cfg.start_time)
         u = np.clip(u, -SURFACE_LIMIT, SURFACE_LIMIT)
         wind, wind_rate = self._wind.step(t - cfg.start_time, x[0])
         corrections = self.vehicle.corrections(t)
