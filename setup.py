@@ -35,6 +35,7 @@ setup(
             'identifier = reentry_id_ros.nodes.identifier:entry_point',
             'player = reentry_id_ros.nodes.player:entry_point',
             'estimate_listener = reentry_id_ros.nodes.estimate_listener:main',
+            'controller = reentry_id_ros.nodes.controller:main',
         ],
     },
 )

@@ -26,3 +26,9 @@ simulator:
     publish_wind: true
     publish_clock: true
     counts_file: ''               # at the end, {topic: published} as JSON ('' = none)
+    vehicle: ''                   # vehicle file (config/vehicles/, docs/vehicles.md); '' = the
+                                  # database with truth_model
+    control: internal             # internal (the augmentation) | external (the controller node
+                                  # on /reentry/surface_commands, docs/control.md)
+    command_timeout: 1.0          # s, external: wait for a sample's command, then hold
+    fallback_after: 10            # external: samples without a good command, then internal

@@ -14,7 +14,7 @@ import pytest
 from reentry_id_ros.nodes.processes import NodeProcess
 
 ROOT = Path(__file__).resolve().parents[1]
-NODES = ('simulator', 'recorder', 'identifier', 'player', 'estimate_listener')
+NODES = ('simulator', 'recorder', 'identifier', 'player', 'estimate_listener', 'controller')
 #: Domains this suite takes (the demo and other runs take 1..100 by default).
 DOMAIN_RANGE = (101, 200)
 #: Deadline for a node to finish its work (a flight, a replay, its windows): a guard against a

@@ -18,6 +18,8 @@ DATA = pathlib.Path(__file__).resolve().parent / 'data'
 ORIGINAL = 'X86_V4'
 #: The platform the sample bags under bags/ were recorded on (update when re-recording them).
 SAMPLE_BAGS = 'X86_V4'
+#: The platform the closed-loop sample bag (bags/sample_closed_loop) was recorded on.
+SAMPLE_CLOSED_LOOP = 'X86_V3'
 
 
 def numeric_platform():

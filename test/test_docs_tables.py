@@ -26,6 +26,7 @@ from conftest import ROOT, ros_domain
 from reentry_id_ros.core.model import telemetry
 from reentry_id_ros.core.model.parameters import SUM_UNITS
 from reentry_id_ros.io import messages
+from reentry_id_ros.nodes.controller import GAIN_NAMES
 
 DOCS = [ROOT / 'README.md'] + sorted((ROOT / 'docs').glob('*.md'))
 TICKS = re.compile(r'`([^`]+)`')
@@ -100,6 +101,9 @@ def names_on(topic):
                                                                np.zeros(16), np.zeros(2)),
         m.FUSED_PARAMETERS_TOPIC: lambda: m.parameters_msg(0.0, np.zeros(16), 0.0,
                                                            np.zeros(16), np.zeros(2)),
+        m.SURFACE_COMMANDS_TOPIC: lambda: m.surface_commands_msg(0.0, np.zeros(3)),
+        m.CONTROLLER_GAINS_TOPIC: lambda: m.controller_gains_msg(0.0, GAIN_NAMES,
+                                                                 np.zeros(len(GAIN_NAMES))),
     }
     return list(builders[topic]().name) if topic in builders else None
 
@@ -109,6 +113,7 @@ def units_on(topic):
     t = telemetry
     units = {messages.STATES_TOPIC: dict(zip(t.STATE_NAMES, t.STATE_UNITS)),
              messages.CONTROLS_TOPIC: dict(zip(t.INPUT_NAMES, t.INPUT_UNITS)),
+             messages.SURFACE_COMMANDS_TOPIC: dict(zip(t.INPUT_NAMES, t.INPUT_UNITS)),
              messages.WIND_TOPIC: dict(zip(t.WIND_NAMES, t.WIND_UNITS)),
              messages.ESTIMATED_PARAMETERS_TOPIC: dict(SUM_UNITS),
              messages.FUSED_PARAMETERS_TOPIC: dict(SUM_UNITS)}

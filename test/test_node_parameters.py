@@ -121,7 +121,7 @@ def test_config_files_start_every_node(launcher):
     bag = tiny_flight(launcher.work_dir / 'tiny.mcap')
     expected = {'simulator': 'waiting for subscribers', 'recorder': 'recording ',
                 'identifier': 'identifying windows', 'player': 'waiting for subscribers',
-                'estimate_listener': 'listening on'}
+                'estimate_listener': 'listening on', 'controller': 'a-priori design'}
     processes = {}
     for node in expected:
         extra = ['--params-file', str(ROOT / 'config' / f'{node}.yaml')]
@@ -141,7 +141,7 @@ def test_config_files_start_every_node(launcher):
 
 
 @pytest.mark.parametrize('node', ['simulator', 'recorder', 'identifier', 'player',
-                                  'estimate_listener'])
+                                  'estimate_listener', 'controller'])
 def test_docs_and_config_files_list_every_parameter(node):
     import importlib
     import re
@@ -152,6 +152,7 @@ def test_docs_and_config_files_list_every_parameter(node):
     else:       # the listener example declares its parameters as rclpy's examples do
         source = Path(module.__file__).read_text()
         names = set(re.findall(r"declare_parameter\(\s*'(\w+)'", source))
+        names |= set(re.findall(r"\('(\w+)', [\d.]+, '", source))    # a loop's (name, default)
         assert names
     docs = (ROOT / 'docs' / 'nodes.md').read_text()
     section = docs.split(f'\n## {node}\n', 1)[1].split('\n## ', 1)[0]

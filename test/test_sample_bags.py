@@ -82,3 +82,56 @@ def test_sample_bag_holds_a_whole_flight_and_its_estimates(wind):
             assert_within_sigma(fused_params, expected.identifiable,
                                 expected.identifiable_covariance)
     assert w == 9       # every window compared
+
+
+def test_the_closed_loop_sample_bag_is_the_loop_in_one_process_and_replays_its_estimates():
+    """bags/sample_closed_loop: `reentry-id demo --closed-loop`, the damaged elevon, 20 windows.
+
+    Every sample answered by a command that the next sample applies (plus the excitation);
+    the recorded estimates equal offline identification of the recorded flight; on the platform
+    that recorded it, the whole loop (flight, estimates, gains) equals the loop in one process.
+    """
+    from reentry_id_ros.core.control.closed_loop import fly_closed_loop
+    from reentry_id_ros.core.model.excitation import ExcitationSchedule
+    from reentry_id_ros.core.simulation.flight import SimulationConfig, SURFACE_LIMIT
+    from numeric_platform import SAMPLE_CLOSED_LOOP
+    path = BAGS / 'sample_closed_loop'
+    flight, report = read_flight(path, min_samples=50)
+    assert flight.n_samples == 1001 and not report.truncated and not report.rejected
+    strict = decode_bag(path)
+    assert len(strict) == metadata_of(path)['message_count']
+    messages = list(read_messages(path))
+    commands = [msg for topic, _, _, msg in messages if topic == m.SURFACE_COMMANDS_TOPIC]
+    gains = [msg for topic, _, _, msg in messages if topic == m.CONTROLLER_GAINS_TOPIC]
+    estimates = [msg for topic, _, _, msg in messages if topic == m.ESTIMATED_PARAMETERS_TOPIC]
+    assert len(commands) == 1001 and len(estimates) == 20 and len(gains) >= 1
+    stamps = [m.stamp_to_time(c.header.stamp) for c in commands]
+    np.testing.assert_array_equal(stamps, flight.time)
+    answered = np.array([m.read_named_vector(c, ('elevator', 'aileron', 'rudder'))
+                         for c in commands])
+    excitation = ExcitationSchedule().deflections(flight.time[1:])
+    np.testing.assert_allclose(flight.inputs[1:], np.clip(answered[:-1] + excitation,
+                                                          -SURFACE_LIMIT, SURFACE_LIMIT),
+                               rtol=0, atol=1e-12)
+    offline = list(identify_flight(flight, algorithm='pipeline', seed=1))
+    exact = numeric_platform() == SAMPLE_CLOSED_LOOP
+    for online, estimate in zip(estimates, offline):
+        params = m.read_parameters(online)[0]
+        if exact:
+            np.testing.assert_array_equal(params, estimate.parameters)
+        else:
+            assert_within_sigma(params, estimate.identifiable, estimate.identifiable_covariance)
+    if not exact:
+        pytest.skip(f'the loop in one process is compared bit for bit on {SAMPLE_CLOSED_LOOP} '
+                    f'only (this machine: {numeric_platform()})')
+    loop = fly_closed_loop(
+        SimulationConfig(wind='normal', seed=1, duration=30.0, sensors='realistic',
+                         vehicle=str(BAGS.parent / 'config' / 'vehicles' /
+                                     'damaged_elevon.yaml')),
+        'identified', imu_noise_std=flight.imu_noise_std,
+        imu_received=lambda imu: m.read_imu(m.imu_msg(0.0, imu)))
+    np.testing.assert_array_equal(loop.flight.states, flight.states)
+    assert [round(t, 6) for t, _ in loop.gains] \
+        == [round(m.stamp_to_time(g.header.stamp), 6) for g in gains]
+    for (_, gain), msg in zip(loop.gains, gains):
+        np.testing.assert_array_equal(gain.ravel(), msg.position)

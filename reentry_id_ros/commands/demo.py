@@ -28,6 +28,7 @@ import yaml
 from reentry_id_ros.commands.arguments import add_swarm_arguments, number, positive_int
 from reentry_id_ros.core.estimation.identification import (ALGORITHMS, DEFAULT_ALGORITHM,
                                                            IMU_ALGORITHMS)
+from reentry_id_ros.core.model.vehicle_spec import load_vehicle
 from reentry_id_ros.core.model.wind import WIND_LEVELS
 from reentry_id_ros.nodes.processes import NodeProcess, ros_environment
 
@@ -63,9 +64,9 @@ def add_arguments(parser):
                         help='wind level (default normal)')
     parser.add_argument('--windows', type=positive_int, default=10,
                         help='identification windows of 1.5 s to fly (default 10 = 15 s)')
-    parser.add_argument('--rate', type=_rate, default=10.0,
-                        help='simulator real-time factor (default 10; 0 = as fast as the '
-                             'subscribers acknowledge)')
+    parser.add_argument('--rate', type=_rate, default=None,
+                        help='simulator real-time factor (default 10, with --closed-loop 1: the '
+                             'identifier keeps up; 0 = as fast as the subscribers acknowledge)')
     parser.add_argument('--algorithm', choices=ALGORITHMS, default=DEFAULT_ALGORITHM,
                         help=f'method of the identifier (default {DEFAULT_ALGORITHM}; lfpio: '
                              'the paper\'s)')
@@ -79,6 +80,12 @@ def add_arguments(parser):
                         help='directory of the bag and the logs (default bags)')
     parser.add_argument('--name', type=_bag_name, default=None,
                         help='name of the bag folder (default demo_<UTC date-time>)')
+    parser.add_argument('--closed-loop', action='store_true',
+                        help='fly the vehicle with the controller node (identification in the '
+                             'loop, docs/control.md) instead of the simulator\'s augmentation')
+    parser.add_argument('--vehicle', default='',
+                        help='vehicle file of the simulator (docs/vehicles.md; default: the '
+                             'database vehicle)')
     parser.add_argument('--timeout', type=float, default=170.0,
                         help='give up after this many s (default 170)')
 
@@ -86,13 +93,14 @@ def add_arguments(parser):
 def node_parameters(args, bag_name, output_dir, counts_file):
     """Return the parameter file contents (node name -> ros__parameters) of the demo."""
     windows = args.windows
-    return {
+    params = {
         'simulator': {'ros__parameters': {
             'wind': args.wind, 'seed': args.seed, 'duration': windows * WINDOW_S,
             'sensors': args.sensors, 'rate': float(args.rate), 'wait_for_subscribers': 2,
             'wait_for_wind_subscribers': 1, 'wait_for_imu_subscribers': 2,
             'wait_timeout': 60.0, 'use_sim_time': False,
-            'counts_file': str(counts_file)}},
+            'counts_file': str(counts_file), 'vehicle': args.vehicle,
+            'control': 'external' if args.closed_loop else 'internal'}},
         'recorder': {'ros__parameters': {
             'output_dir': str(output_dir), 'bag_name': bag_name, 'use_sim_time': True}},
         'identifier': {'ros__parameters': {
@@ -101,10 +109,26 @@ def node_parameters(args, bag_name, output_dir, counts_file):
             'iterations': args.iterations, 'max_windows': windows,
             'max_backlog': windows, 'wait_for_subscribers': 1, 'wait_timeout': 60.0}},
     }
+    if args.closed_loop:
+        from reentry_id_ros.io import messages as m
+        from reentry_id_ros.nodes.recorder import DEFAULT_TOPICS
+        params['controller'] = {'ros__parameters': {'use_sim_time': True}}
+        params['recorder']['ros__parameters']['topics'] = list(DEFAULT_TOPICS) + [
+            m.SURFACE_COMMANDS_TOPIC, m.CONTROLLER_GAINS_TOPIC]
+    return params
 
 
 def run(args):
     """Run the demo; return the exit status (0: every window estimated and recorded)."""
+    if args.rate is None:
+        args.rate = 1.0 if args.closed_loop else 10.0
+    if args.vehicle:        # the nodes run in the log folder: the file by its absolute path
+        args.vehicle = str(Path(args.vehicle).resolve())
+        try:
+            load_vehicle(args.vehicle)
+        except ValueError as exc:
+            print(f'reentry-id demo: error: {exc}', file=sys.stderr)
+            return 2
     import domain_coordinator
     output_dir = Path(args.output_dir).resolve()
     try:
@@ -181,7 +205,9 @@ def _run_in_domain(args, output_dir, domain, domain_source):
     status = 1
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        for name in ('recorder', 'identifier', 'simulator'):
+        names = ('recorder', 'identifier') + (('controller',) if args.closed_loop else ()) \
+            + ('simulator',)
+        for name in names:
             processes[name] = NodeProcess(name, None, env, log_dir, params_file=params_file,
                                           name=name)
         status = _supervise(processes, args, started)
@@ -201,7 +227,25 @@ def _run_in_domain(args, output_dir, domain, domain_source):
         return 1
     published = _published_counts(counts_file)
     elapsed = time.monotonic() - started
-    return _report(bag_path, args.windows, published, elapsed)
+    status = _report(bag_path, args.windows, published, elapsed)
+    if args.closed_loop:
+        _closed_loop_report(processes['controller'], processes['simulator'])
+    return status
+
+
+def _closed_loop_report(controller, simulator):
+    """Print the controller's gain decisions and the simulator's count of commands."""
+    lines = controller.log().splitlines()
+    changed = [line for line in lines if ': gains changed' in line]
+    kept = [line for line in lines if ': gains kept' in line]
+    print(f'closed loop: the controller changed its gains {len(changed)} times and kept them '
+          f'{len(kept)} times (its log: {controller.log_path})')
+    for line in (changed + kept)[:40]:
+        print('  ' + line.split(']: ', 1)[-1])
+    control = [line.split('; external control: ', 1)[1] for line in simulator.log().splitlines()
+               if '; external control: ' in line]
+    if control:
+        print(f'simulator, external control: {control[-1]}')
 
 
 def _raise_interrupt(signum, frame):

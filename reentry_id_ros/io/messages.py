@@ -33,6 +33,11 @@ TRUTH_PARAMETERS_TOPIC = '/reentry/truth_parameters'
 ESTIMATED_PARAMETERS_TOPIC = '/reentry/estimated_parameters'
 FUSED_PARAMETERS_TOPIC = '/reentry/fused_parameters'
 STATUS_TOPIC = '/reentry/identifier/status'
+#: An external controller's deflections (elevator, aileron, rudder, deg), stamped with the
+#: sample they answer; the simulator applies them at the next sample (docs/control.md).
+SURFACE_COMMANDS_TOPIC = '/reentry/surface_commands'
+#: The controller's gains, published when they change.
+CONTROLLER_GAINS_TOPIC = '/reentry/controller/gains'
 CLOCK_TOPIC = '/clock'
 #: Where ROS tools (rqt_robot_monitor, diagnostic_aggregator) look for the nodes' health.
 DIAGNOSTICS_TOPIC = '/diagnostics'
@@ -58,6 +63,8 @@ TOPIC_TYPES = {
     TRUTH_PARAMETERS_TOPIC: 'sensor_msgs/msg/JointState',
     ESTIMATED_PARAMETERS_TOPIC: 'sensor_msgs/msg/JointState',
     FUSED_PARAMETERS_TOPIC: 'sensor_msgs/msg/JointState',
+    SURFACE_COMMANDS_TOPIC: 'sensor_msgs/msg/JointState',
+    CONTROLLER_GAINS_TOPIC: 'sensor_msgs/msg/JointState',
     STATUS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
     DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
@@ -71,6 +78,8 @@ TOPIC_CLASSES = {
     TRUTH_PARAMETERS_TOPIC: JointState,
     ESTIMATED_PARAMETERS_TOPIC: JointState,
     FUSED_PARAMETERS_TOPIC: JointState,
+    SURFACE_COMMANDS_TOPIC: JointState,
+    CONTROLLER_GAINS_TOPIC: JointState,
     STATUS_TOPIC: DiagnosticArray,
     CLOCK_TOPIC: Clock,
     DIAGNOSTICS_TOPIC: DiagnosticArray,
@@ -86,6 +95,8 @@ TOPIC_CLASSES = {
 #    (a subscriber must also ask for transient_local to receive the latched sample).
 #  * Estimates, fused estimates and status: one per identification window; volatile with
 #    depth 100 so a recorder or plotter that stalls keeps every window, not only the latest.
+#  * Surface commands: one per sample, answered in lockstep; volatile, depth 100.  Controller
+#    gains: on each change, transient_local depth 1 (a late plotter gets the gains in force).
 #  * /clock: rclpy's TimeSource subscribes with best effort, depth 1 (rclpy/time_source.py);
 #    a reliable publisher matches both that and default (reliable) subscribers, so the
 #    publisher offers reliable, volatile, keep_last 1.
@@ -98,6 +109,8 @@ _QOS = {
     TRUTH_PARAMETERS_TOPIC: (1, DurabilityPolicy.TRANSIENT_LOCAL),
     ESTIMATED_PARAMETERS_TOPIC: (100, DurabilityPolicy.VOLATILE),
     FUSED_PARAMETERS_TOPIC: (100, DurabilityPolicy.VOLATILE),
+    SURFACE_COMMANDS_TOPIC: (100, DurabilityPolicy.VOLATILE),
+    CONTROLLER_GAINS_TOPIC: (1, DurabilityPolicy.TRANSIENT_LOCAL),
     STATUS_TOPIC: (100, DurabilityPolicy.VOLATILE),
     CLOCK_TOPIC: (1, DurabilityPolicy.VOLATILE),
     DIAGNOSTICS_TOPIC: (10, DurabilityPolicy.VOLATILE),
@@ -251,6 +264,16 @@ def states_msg(t, x):
 def controls_msg(t, u):
     """Return the JointState for surface deflections ``u`` (elevator, aileron, rudder; deg)."""
     return _named_vector_msg(t, INPUT_NAMES, u, len(INPUT_NAMES))
+
+
+def surface_commands_msg(t, u):
+    """Return the JointState of a controller's deflections ``u`` (deg) answering sample ``t``."""
+    return _named_vector_msg(t, INPUT_NAMES, u, len(INPUT_NAMES))
+
+
+def controller_gains_msg(t, names, gains):
+    """Return the JointState of a controller's gains (``names`` parallel to ``gains``.ravel())."""
+    return _named_vector_msg(t, names, gains, len(names))
 
 
 def wind_msg(t, w):
@@ -529,3 +552,22 @@ def read_sums(msg):
     if len(msg.effort):
         sum_std = _field_values(msg, 'effort', len(msg.name))[sums_index]
     return sums, sum_std
+
+
+def read_estimate_by_name(msg):
+    """Return ``(values, std)`` of an estimate as dicts by name: a11..a62 and the sums.
+
+    ``std`` is empty when the estimate carries no standard errors (inf: undetermined, kept).
+    Raises :class:`MessageError` like :func:`read_parameters`.
+    """
+    params, _, std = read_parameters(msg)
+    sums, sum_std = read_sums(msg)
+    if sums is None:
+        sums, sum_std = identifiable_sums(params), None
+    values = dict(zip(PARAMETER_NAMES + SUM_NAMES, np.concatenate([params, sums]).tolist()))
+    errors = {}
+    if std is not None:
+        errors = dict(zip(PARAMETER_NAMES, std.tolist()))
+        if sum_std is not None:
+            errors.update(zip(SUM_NAMES, sum_std.tolist()))
+    return values, errors

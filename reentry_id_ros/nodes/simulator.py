@@ -24,6 +24,7 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 from rclpy.task import Future
 
 from reentry_id_ros.io import messages
@@ -31,10 +32,12 @@ from reentry_id_ros.core.model.excitation import ExcitationSchedule, MAX_AMPLITU
 from reentry_id_ros.core.simulation.integration import MODELS
 from reentry_id_ros.core.simulation.flight import FlightSimulator, SimulationConfig
 from reentry_id_ros.core.model.wind import WIND_LEVELS
+from reentry_id_ros.core.model.telemetry import INPUT_NAMES
+from reentry_id_ros.core.simulation.flight import SURFACE_LIMIT
 from reentry_id_ros.nodes.common import (Diagnostics, EXIT_FAILURE, EXIT_OK,
                                          LAST_STATUS_DELIVERY_S, level_of, node_process,
-                                         ParameterSpec, ReentryNode, StartupError, steady_clock,
-                                         watch_teardown)
+                                         ParameterSpec, ReentryNode, RejectionLog, StartupError,
+                                         steady_clock, watch_teardown)
 from reentry_id_ros.nodes.pacing import FlowControl, SubscriberWait
 
 NODE_NAME = 'simulator'
@@ -71,9 +74,22 @@ SPECS = (
                   'sequence (7 T) must fit in one 1.5 s window.',
                   low=0.001, high=1.5 / 7, read_only=True),
     ParameterSpec('sensors', 'realistic', 'Sensor level of the states and /reentry/imu: '
-                  'realistic (air-data, accelerometer and gyro noise, docs/sensors.md) or ideal '
-                  "(the paper's noise-free states).", choices=('realistic', 'ideal'),
+                  'realistic (air-data, accelerometer and gyro noise, docs/sensors.md), flight '
+                  "(flush-air-data class angles) or ideal (the paper's noise-free states).",
+                  choices=('realistic', 'flight', 'ideal'), read_only=True),
+    ParameterSpec('vehicle', '', 'Vehicle file (docs/vehicles.md: the actual aerodynamics, '
+                  'corrections, scheduled changes); empty: the database with truth_model.',
                   read_only=True),
+    ParameterSpec('control', 'internal', 'Who flies the vehicle: internal (the stability '
+                  'augmentation) or external (the deflections on /reentry/surface_commands, '
+                  'each answering a sample and applied at the next one, in lockstep).',
+                  choices=('internal', 'external'), read_only=True),
+    ParameterSpec('command_timeout', 1.0, 'External control: longest wait for the command '
+                  'answering a sample, s; past it the last good command is held (counted).',
+                  low=0.001, high=600.0),
+    ParameterSpec('fallback_after', 10, 'External control: consecutive samples without a '
+                  'good command after which the internal augmentation takes over for the rest '
+                  'of the flight.', low=1, high=100000, read_only=True),
     ParameterSpec('measurement_noise', False, 'With sensors ideal: add the air-data noise to '
                   'the states only (legacy).', read_only=True),
     ParameterSpec('rate', 1.0, 'Real-time factor: 1.0 real time, 10.0 ten times faster, 0 as '
@@ -84,7 +100,8 @@ SPECS = (
                   'batch waits 0.1 s at most: a subscriber that does not answer by then leaves '
                   'the flow control).', low=0.01, high=600.0),
     ParameterSpec('wait_for_subscribers', 0, 'Start only when /reentry/states and '
-                  '/reentry/controls each have this many subscribers.',
+                  '/reentry/controls each have this many subscribers (with control external, '
+                  '/reentry/states one more: the controller).',
                   low=0, high=100, read_only=True),
     ParameterSpec('wait_for_wind_subscribers', 0, 'Start only when /reentry/wind has this '
                   'many subscribers.', low=0, high=100, read_only=True),
@@ -113,6 +130,96 @@ REAL_TIME_PERIOD_S = 0.005
 SAMPLES_PER_TICK = 50
 
 
+class ExternalControl:
+    """The simulator's side of external control: the command answering each sample.
+
+    After sample k is published, :meth:`next_command` says whether sample k + 1 may be flown
+    and with which deflections: the command stamped t_k once it came (applied), or, past
+    ``command_timeout`` s of wall time (the first sample: ``ack_timeout``, the handshake), the
+    last good one held (counted; None: the augmentation flies).  After ``fallback_after``
+    samples in a row without a good command the internal augmentation takes over for the
+    rest of the flight (:attr:`fallback_at`, logged, WARN).  A command that is malformed,
+    non-finite or beyond the surface limits is rejected (counted by kind) and never applied;
+    one for a sample already passed is counted as stale.
+    """
+
+    def __init__(self, node):
+        self._node = node
+        self.fallback_after = node.params['fallback_after']
+        self.rejections = RejectionLog(node.get_logger())
+        self.applied = self.held = self.stale = self.missed_in_row = 0
+        self.fallback_at = None
+        self.last = None
+        self._awaited = self._answer = None
+        self._since = 0.0
+        self._first = True
+        self.subscription = node.create_subscription(
+            messages.TOPIC_CLASSES[messages.SURFACE_COMMANDS_TOPIC],
+            messages.SURFACE_COMMANDS_TOPIC, self._on_command,
+            messages.qos_profile(messages.SURFACE_COMMANDS_TOPIC))
+
+    def connected(self):
+        """Tell whether a controller publishes commands (its side of the discovery done)."""
+        return self.subscription.get_publisher_count() > 0
+
+    def _on_command(self, msg):
+        try:
+            u = messages.read_named_vector(msg, INPUT_NAMES)
+        except messages.MessageError as exc:
+            self.rejections.add(exc.kind, f'rejected a surface command: {exc}')
+            return
+        if np.any(np.abs(u) > SURFACE_LIMIT):
+            self.rejections.add('out_of_range', f'rejected a surface command {u.tolist()} '
+                                f'deg: beyond the +/-{SURFACE_LIMIT:g} deg limits')
+            return
+        if self._awaited is not None and messages.stamp_to_ns(msg.header.stamp) == self._awaited:
+            self._answer = u
+        else:
+            self.stale += 1
+
+    def awaiting(self, t):
+        """Start waiting for the command that answers the sample at ``t`` (just published)."""
+        self._awaited, self._answer, self._since = messages.time_to_ns(t), None, time.monotonic()
+
+    def next_command(self, t):
+        """Return (ready, deflections or None) for the sample at ``t`` (None: augmentation)."""
+        if self.fallback_at is not None or self._awaited is None:
+            return True, None
+        if self._answer is not None:
+            self.applied += 1
+            self.missed_in_row = 0
+            self.last, self._awaited, self._first = self._answer, None, False
+            return True, self.last
+        params = self._node.params
+        timeout = params['ack_timeout'] if self._first else \
+            self._node.get_parameter('command_timeout').value
+        if time.monotonic() - self._since < timeout:
+            return False, None
+        self._awaited, self._first = None, False
+        self.held += 1
+        self.missed_in_row += 1
+        if self.missed_in_row >= self.fallback_after:
+            self.fallback_at = t
+            self._node.get_logger().warning(
+                f'no good surface command for {self.missed_in_row} samples: the internal '
+                f'augmentation flies from t = {t:g} s on')
+            return True, None
+        return True, self.last
+
+    def health(self):
+        """Return (warnings, fields) of the external control for /diagnostics."""
+        warnings = [self.held and f'{self.held} surface commands late (the last good one held)',
+                    self.rejections.total and f'{self.rejections.total} surface commands '
+                    'rejected',
+                    self.fallback_at is not None
+                    and f'internal augmentation since t = {self.fallback_at:g} s']
+        fields = {'commands_applied': self.applied, 'commands_held': self.held,
+                  'commands_stale': self.stale, 'commands_rejected': self.rejections.total,
+                  'fallback_at': '' if self.fallback_at is None else self.fallback_at}
+        fields.update({f'commands_rejected_{k}': v for k, v in self.rejections.counts.items()})
+        return warnings, fields
+
+
 class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
     """Publish a simulated flight: truth once, then clock, IMU, states, controls, wind per step.
 
@@ -129,13 +236,16 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
                                             enabled=params['excitation_enabled'])
             self.config = SimulationConfig(wind=params['wind'], seed=params['seed'],
                                            duration=params['duration'], dt=params['dt'],
-                                           truth_model=params['truth_model'],
+                                           truth_model=None if params['vehicle']
+                                           else params['truth_model'],
                                            excitation=excitation,
                                            measurement_noise=params['measurement_noise'],
-                                           sensors=params['sensors'])
-        except ValueError as exc:
+                                           sensors=params['sensors'],
+                                           vehicle=params['vehicle'])
+        except (ValueError, OSError) as exc:
             raise StartupError(str(exc)) from None
         self.simulator = FlightSimulator(self.config)
+        self.external = ExternalControl(self) if params['control'] == 'external' else None
         self._rate = params['rate']
         self.on_parameters_set(self._parameter_set)
         topics = [messages.IMU_TOPIC, messages.STATES_TOPIC, messages.CONTROLS_TOPIC]
@@ -156,6 +266,7 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
         self._failure = None
         self._phase = 'waiting'
         self._subscribers = SubscriberWait(self, self._requirements(), params['wait_timeout'])
+        self._wait_started = time.monotonic()
         self._started = self._anchor = None
         self._timer = self.create_timer(WAIT_PERIOD_S, self._tick, clock=steady_clock())
         self.diagnostics = Diagnostics(self, self._health)
@@ -166,7 +277,8 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
 
     def _requirements(self):
         params = self.params
-        needed = {messages.STATES_TOPIC: params['wait_for_subscribers'],
+        controller = 1 if params['control'] == 'external' else 0   # it takes the states only
+        needed = {messages.STATES_TOPIC: params['wait_for_subscribers'] + controller,
                   messages.CONTROLS_TOPIC: params['wait_for_subscribers'],
                   messages.WIND_TOPIC: params['wait_for_wind_subscribers'],
                   messages.IMU_TOPIC: params['wait_for_imu_subscribers']}
@@ -208,10 +320,20 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
             if not self._subscribers.ready():
                 return
         except TimeoutError as exc:
-            self._failure = str(exc)
+            self._failure = str(exc) + ('' if self.external is None else
+                                        ' (control external: the controller is one of them)')
             self.get_logger().error(self._failure)
             self._phase = 'failed'
             self.done.set_result(EXIT_FAILURE)
+            return
+        if self.external is not None and not self.external.connected():
+            timeout = self.params['wait_timeout']
+            if timeout > 0 and time.monotonic() - self._wait_started > timeout:
+                self._failure = (f'control external and no controller on '
+                                 f'{messages.SURFACE_COMMANDS_TOPIC} after {timeout:g} s')
+                self.get_logger().error(self._failure)
+                self._phase = 'failed'
+                self.done.set_result(EXIT_FAILURE)
             return
         self._phase = 'delay'
         self._take_off_at = time.monotonic() + self.params['start_delay']
@@ -249,7 +371,12 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
                 wall, sim_time = self._anchor
                 if wall + (sim.time - sim_time) / self._rate > time.monotonic():
                     break
-            self._step()
+            command = None
+            if self.external is not None:
+                ready, command = self.external.next_command(sim.time)
+                if not ready:
+                    break
+            self._step(command)
             if batch and self.steps % batch == 0:
                 self.flow.start(real_time)
                 break
@@ -257,9 +384,9 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
             self._phase = 'landing'
             self.flow.start(real_time, final=True)
 
-    def _step(self):
+    def _step(self, command=None):
         sim = self.simulator
-        t, x, u, wind = sim.step()
+        t, x, u, wind = sim.step(command)
         self._publish(messages.CLOCK_TOPIC, messages.clock_msg(t))
         # before the states: a window is complete when its last state/control pair is in
         self._publish(messages.IMU_TOPIC,
@@ -268,6 +395,8 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
         self._publish(messages.CONTROLS_TOPIC, messages.controls_msg(t, u))
         self._publish(messages.WIND_TOPIC, messages.wind_msg(t, wind))
         self.steps += 1
+        if self.external is not None:   # the last sample's answer too: not counted stale
+            self.external.awaiting(t)
 
     def _land(self):
         self._phase = 'landed'
@@ -281,21 +410,31 @@ class SimulatorNode(ReentryNode, name=NODE_NAME, specs=SPECS):
         flown = max(self.steps - 1, 0) * self.config.dt
         stalled = f', stalled (out of the flow control): {", ".join(self.flow.stalled_topics)}' \
             if self.flow.stalls else ''
+        control = ''
+        if self.external is not None:
+            _, fields = self.external.health()
+            control = '; external control: ' + ', '.join(f'{k} {v}' for k, v in fields.items()
+                                                         if v != '')
         return (f'{how}: {self.steps} samples ({flown:g} s of flight) in {wall:.2f} s '
                 f'({flown / wall if wall > 0 else 0:.1f}x real time), {self.flow.timeouts} '
-                f'acknowledgement timeouts, {self.flow.stalls} stalls{stalled}')
+                f'acknowledgement timeouts, {self.flow.stalls} stalls{stalled}{control}')
 
     def _health(self):
         flow = self.flow
+        control_warnings, control_fields = ([], {}) if self.external is None \
+            else self.external.health()
         level, message = level_of(
             errors=[self._failure],
             warnings=[flow.timeouts and f'{flow.timeouts} acknowledgement timeouts',
-                      flow.stalls and 'stalled subscriber on ' + ', '.join(flow.stalled_topics)])
+                      flow.stalls and 'stalled subscriber on ' + ', '.join(flow.stalled_topics)]
+            + control_warnings)
         fields = {'phase': self._phase, 'samples_published': self.steps,
                   'samples': self.config.n_samples, 'sim_time': self.simulator.time,
                   'rate': self._rate, 'acknowledgement_timeouts': flow.timeouts,
                   'stalls': flow.stalls, 'stalled_topics': ' '.join(flow.stalled_topics),
-                  'wind': self.config.wind, 'seed': self.config.seed}
+                  'wind': self.config.wind, 'seed': self.config.seed,
+                  'control': self.params['control']}
+        fields.update(control_fields)
         fields.update({f'subscribers{t.replace("/", "_")}': p.get_subscription_count()
                        for t, p in self.publishers_by_topic.items()})
         return level, message, fields
