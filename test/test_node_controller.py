@@ -1,5 +1,7 @@
 """The closed loop over DDS: simulator (control external), controller, recorder."""
 import re
+import signal
+import time
 
 import numpy as np
 import pytest
@@ -139,3 +141,37 @@ def test_the_controller_changes_its_gains_only_for_an_adequate_determined_estima
     assert 'gains kept (estimate of the window ending at 2.970 s: not determined: a42)' in log
     assert 't = 5.970 s: gains changed (estimate of the window ending at 4.470 s)' in log
     assert m.stamp_to_time(gains[-1].header.stamp) == pytest.approx(5.97)
+
+
+def test_a_controller_killed_mid_flight_hands_the_flight_to_the_augmentation(launcher):
+    """SIGKILL to the controller: within fallback_after samples the simulator flies on its own."""
+    controller = launcher.start('controller')
+    simulator = launcher.start('simulator', wind='normal', duration=8.0, rate=1.0,
+                               control='external', fallback_after=5, command_timeout=0.5,
+                               publish_wind=False)
+    simulator.wait_for_log('flying from', 60)
+    controller.wait_for_log('a-priori design', 60)
+    flying = time.monotonic()
+    while time.monotonic() - flying < 2.0:      # 2 s of the loop at real time
+        assert simulator.poll() is None, simulator.log()
+        time.sleep(0.1)
+    controller.send(signal.SIGKILL)
+    assert simulator.wait(120) == 0, simulator.log()
+    log = simulator.log()
+    fallback = re.search(r'no good surface command for 5 samples: the internal augmentation '
+                         r'flies from t = (\S+) s on', log)
+    assert fallback, log
+    assert 'commands_held 5' in log and 'commands_rejected 0' in log
+    applied = int(re.search(r'commands_applied (\d+)', log).group(1))
+    # every sample up to the kill answered, then exactly 5 held before the fallback
+    assert applied + 5 == round(float(fallback.group(1)) / 0.03)
+
+
+def test_a_controller_without_an_identifier_flies_its_a_priori_gains_and_says_so(launcher):
+    controller = launcher.start('controller')
+    simulator = launcher.start('simulator', wind='none', duration=2.0, rate=0.0,
+                               control='external', publish_wind=False)
+    assert simulator.wait(120) == 0, simulator.log()
+    assert controller.stop() == 0
+    assert 'no estimate came: flying the a-priori gains; 68 commands sent, 0 estimates ' \
+        'received, 0 gain changes, 0 kept' in controller.log()

@@ -157,47 +157,42 @@ def run_study(args):
     return 130 if results['interrupted'] else (1 if results['errors'] else 0)
 
 
-def run_robustness(args):
-    """``reentry-id bench --study robustness``: run it, write its report into ``args.out``."""
+def _run_flight_study(args, name, make_settings, run_study_, write, load):
+    """Run ``bench --study NAME``: settings, the study, its report into ``args.out``."""
     if getattr(args, 'report_only', False):
-        return _report_only(load_robustness, write_robustness, args.out)
+        return _report_only(load, write, args.out)
     try:
-        settings = RobustnessSettings(worlds=args.worlds, winds=args.winds or tuple(WIND_CHOICES),
-                                      flights=args.flights, windows=args.windows or 20,
-                                      seed=9000 if args.seed == 1 else args.seed,
-                                      workers=args.workers, scheduler=args.scheduler)
+        settings = make_settings()
         os.makedirs(args.out, exist_ok=True)
     except (ValueError, OSError) as exc:
         print(f'reentry-id: error: {exc}', file=sys.stderr)
         return 2
-    results = run_robustness_study(settings, progress=not getattr(args, 'no_progress', False))
-    print(write_robustness(results, args.out))
-    print(f'bench --study robustness: {len(results["flights"])} flights '
+    results = run_study_(settings, progress=not getattr(args, 'no_progress', False))
+    print(write(results, args.out))
+    print(f'bench --study {name}: {len(results["flights"])} flights '
           f'({len(results["errors"])} failed) in {results["wall_s"]:.0f} s -> '
           f'{os.path.join(args.out, "table.md")}', file=sys.stderr)
     return 1 if results['errors'] else 0
+
+
+def run_robustness(args):
+    """``reentry-id bench --study robustness``: run it, write its report into ``args.out``."""
+    return _run_flight_study(
+        args, 'robustness', lambda: RobustnessSettings(
+            worlds=args.worlds, winds=args.winds or tuple(WIND_CHOICES), flights=args.flights,
+            windows=args.windows or 20, seed=9000 if args.seed == 1 else args.seed,
+            workers=args.workers, scheduler=args.scheduler),
+        run_robustness_study, write_robustness, load_robustness)
 
 
 def run_control(args):
     """``reentry-id bench --study control``: run it, write its report into ``args.out``."""
-    if getattr(args, 'report_only', False):
-        return _report_only(load_control, write_control, args.out)
-    try:
-        settings = ControlSettings(vehicles=args.vehicles,
-                                   winds=args.winds or ('normal', 'strong'),
-                                   flights=args.flights,
-                                   seed=9500 if args.seed == 1 else args.seed,
-                                   workers=args.workers, scheduler=args.scheduler)
-        os.makedirs(args.out, exist_ok=True)
-    except (ValueError, OSError) as exc:
-        print(f'reentry-id: error: {exc}', file=sys.stderr)
-        return 2
-    results = run_control_study(settings, progress=not getattr(args, 'no_progress', False))
-    print(write_control(results, args.out))
-    print(f'bench --study control: {len(results["flights"])} flights '
-          f'({len(results["errors"])} failed) in {results["wall_s"]:.0f} s -> '
-          f'{os.path.join(args.out, "table.md")}', file=sys.stderr)
-    return 1 if results['errors'] else 0
+    return _run_flight_study(
+        args, 'control', lambda: ControlSettings(
+            vehicles=args.vehicles, winds=args.winds or ('normal', 'strong'),
+            flights=args.flights, seed=9500 if args.seed == 1 else args.seed,
+            workers=args.workers, scheduler=args.scheduler),
+        run_control_study, write_control, load_control)
 
 
 def run(args):

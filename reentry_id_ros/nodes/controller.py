@@ -219,6 +219,15 @@ class Controller(Node):
         level = 1 if self.rejected or self.late else 0
         return level, message, fields
 
+    def destroy_node(self):
+        """Say what the controller did (and that no estimate came, if none did)."""
+        level, message, fields = self.health()
+        self.get_logger().info(f'{message}; {fields["commands_sent"]} commands sent, '
+                               f'{fields["estimates_received"]} estimates received, '
+                               f'{fields["gain_changes"]} gain changes, '
+                               f'{fields["gains_kept"]} kept')
+        super().destroy_node()
+
     def publish_diagnostics(self):
         """Publish the controller's health on /diagnostics (once a second)."""
         level, message, fields = self.health()

@@ -19,6 +19,10 @@ the discovery is complete before the flight goes on. A publisher thus keeps far 
 unacknowledged samples than the contract's keep-last depth of 1000, which also serves the
 samples published before a late subscriber's side of the discovery completed (transient local,
 docs/topics.md).
+
+External control (``control`` external, :class:`ExternalControl`): a controller node's
+deflections on /reentry/surface_commands fly the vehicle, each answering a sample and applied at
+the next one, in lockstep (docs/control.md).
 """
 import json
 import time
