@@ -194,3 +194,26 @@ def test_fem_rejects_non_finite_windows(reentry_window):
     states[5, 3] = np.nan
     with pytest.raises(ValueError, match='non-finite'):
         fe.filter_error(states, flight.inputs[window], flight.imu[window], 0.03, known)
+
+
+def test_a_window_whose_filter_diverges_is_published_from_equation_error(
+        reentry_window, monkeypatch):
+    """No positive-definite innovation covariance at the estimate: the reason, and EE's window."""
+    flight, known, window = reentry_window
+    args = (flight.time[window], flight.states[window], flight.inputs[window])
+
+    def diverged(*_, **__):
+        raise np.linalg.LinAlgError('Matrix is not positive definite')
+    ee = identify_window(*args, algorithm='equation_error', imu=flight.imu[window],
+                         sensors=known)
+    monkeypatch.setattr(fe, 'estimate', diverged)
+    with pytest.raises(fe.FilterErrorFailed, match='the filter diverged at the estimate'):
+        fe.filter_error(flight.states[window], flight.inputs[window], flight.imu[window], 0.03,
+                        known)
+    estimate = identify_window(*args, algorithm='fem', imu=flight.imu[window], sensors=known)
+    assert estimate.algorithm == 'fem' and estimate.info['stage'] == 'ee'
+    assert estimate.info['reason'].startswith('filter error failed: the filter diverged at '
+                                              'the estimate (Matrix is not positive definite); '
+                                              'equation error published')
+    np.testing.assert_array_equal(estimate.parameters, ee.parameters)
+    np.testing.assert_array_equal(estimate.identifiable_covariance, ee.identifiable_covariance)

@@ -193,3 +193,21 @@ def test_a_bad_sensor_spec_is_one_line_and_exit_status_2(tmp_path, capsys):
                      '--out', str(tmp_path / 'e.csv')]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'bad.yaml' in err[0] and 'angle_of_attack' in err[0], err
+
+
+@pytest.mark.parametrize('method', ['pipeline', 'fem'])
+def test_the_robustness_study_scores_the_method_asked_on_the_same_flights(tmp_path, method):
+    import json
+    from reentry_id_ros.commands import cli
+    out = tmp_path / method
+    assert cli.main(['bench', '--study', 'robustness', '--worlds', 'own', '--winds', 'normal',
+                     '--flights', '1', '--windows', '2', '--workers', '1', '--no-progress',
+                     '--method', method, '--out', str(out)]) == 0
+    results = json.loads((out / 'results.json').read_text())
+    assert results['settings']['method'] == method
+    [flight] = results['flights']
+    assert flight['seed'] == 9000 and len(flight['windows']) == 2
+    # the pipeline says which of its estimates it published (ee, combined, oe)
+    stages = {w['stage'] for w in flight['windows']}
+    assert stages == {'fem'} if method == 'fem' else stages <= {'ee', 'combined', 'oe'}
+    assert '| own | normal |' in (out / 'table.md').read_text()

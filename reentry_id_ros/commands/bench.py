@@ -15,6 +15,7 @@ from reentry_id_ros.experiment.control_study import (ControlSettings,
                                                      run_control_study, VEHICLES,
                                                      write_report as write_control)
 from reentry_id_ros.experiment.robustness import (load_results as load_robustness,
+                                                  METHODS as ROBUSTNESS_METHODS,
                                                   RobustnessSettings, run_robustness_study,
                                                   WORLDS, write_report as write_robustness)
 from reentry_id_ros.experiment.running import run_bench
@@ -87,6 +88,9 @@ def add_arguments(parser):
     robust.add_argument('--worlds', type=_csv_choice(WORLDS), default=WORLDS,
                         help='comma-separated subset of ' + ','.join(WORLDS) + '; default all '
                              '(with --winds, --flights, default 3, and --windows, default 20)')
+    robust.add_argument('--method', choices=ROBUSTNESS_METHODS, default='pipeline',
+                        help='the method scored: pipeline (default), fem (filter error with '
+                             'LFPIO) or equation_error')
     control = parser.add_argument_group('--study control')
     control.add_argument('--vehicles', type=_csv_choice(VEHICLES), default=VEHICLES,
                          help='comma-separated subset of ' + ','.join(VEHICLES) + '; default all '
@@ -181,7 +185,7 @@ def run_robustness(args):
         args, 'robustness', lambda: RobustnessSettings(
             worlds=args.worlds, winds=args.winds or tuple(WIND_CHOICES), flights=args.flights,
             windows=args.windows or 20, seed=9000 if args.seed == 1 else args.seed,
-            workers=args.workers, scheduler=args.scheduler),
+            workers=args.workers, scheduler=args.scheduler, method=args.method),
         run_robustness_study, write_robustness, load_robustness)
 
 

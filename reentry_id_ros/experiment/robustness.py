@@ -1,4 +1,7 @@
-"""``reentry-id bench --study robustness``: the default pipeline in worlds it was not built from.
+"""``reentry-id bench --study robustness``: the identifier in worlds it was not built from.
+
+The method is the default pipeline, or another method that needs the IMU (:data:`METHODS`:
+``fem``, filter error with LFPIO; ``equation_error`` alone), all scored the same way.
 
 Worlds (:data:`WORLDS`) x winds x seeded flights of ``windows`` windows of 1.5 s.  In every world
 the identifier knows only what a real one knows (:mod:`~..core.estimation.sensor_knowledge`): the
@@ -53,6 +56,8 @@ from reentry_id_ros.experiment.accuracy_cases import controlled
 _DEG = np.pi / 180.0
 WORLDS = ('own', 'off_nominal', 'damaged', 'full', 'biased', 'noise_5x', 'flight_sensors',
           'no_metadata')
+#: The methods the study can score (each identifies from the IMU and the air data).
+METHODS = ('pipeline', 'fem', 'equation_error')
 #: The quantity the damaged world changes: the aileron's roll power, C_l,delta_a.
 DAMAGED_QUANTITY = 'a52'
 
@@ -68,8 +73,11 @@ class RobustnessSettings:
     seed: int = 9000
     workers: int = 1
     scheduler: str = None
+    method: str = 'pipeline'
 
     def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f'method must be one of {list(METHODS)}, not {self.method!r}')
         unknown = [w for w in self.worlds if w not in WORLDS]
         if unknown or not self.worlds:
             raise ValueError(f'worlds must be among {list(WORLDS)}, not {list(self.worlds)}')
@@ -136,7 +144,8 @@ def execute_flight(task):
     fusion = EstimateFusion()
     rows = []
     started = time.process_time()
-    for estimate in identify_flight(flight, algorithm='pipeline', seed=seed, sensor_spec=told):
+    method = task.get('method', 'pipeline')
+    for estimate in identify_flight(flight, algorithm=method, seed=seed, sensor_spec=told):
         span = slice(DEFAULT_WINDOW_LENGTH * estimate.index,
                      DEFAULT_WINDOW_LENGTH * (estimate.index + 1))
         fused = fusion.update(estimate, flight.time[span], flight.states[span],
@@ -165,7 +174,8 @@ def study_tasks(settings):
         for v, wind in enumerate(settings.winds):
             for f in range(settings.flights):
                 tasks.append({'world': world, 'wind': wind, 'windows': settings.windows,
-                              'seed': settings.seed + 1000 * w + 100 * v + f})
+                              'seed': settings.seed + 1000 * w + 100 * v + f,
+                              'method': settings.method})
     return tasks
 
 

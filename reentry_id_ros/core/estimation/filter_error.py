@@ -308,7 +308,13 @@ def _local(fitness, theta, steps):
     gradient = (cost[1:d + 1] - cost[d + 1:]) / (2 * steps)
     per_step = 0.5 / steps[:, None, None]
     sensitivity = (run.innovations[1:d + 1] - run.innovations[d + 1:]) * per_step
-    g_inv = np.linalg.inv(run.covariance[0])
+    try:
+        if not (np.isfinite(cost[0]) and np.all(np.isfinite(run.covariance[0]))):
+            raise np.linalg.LinAlgError('the filter diverged at theta')
+        g_inv = np.linalg.inv(run.covariance[0])
+    except np.linalg.LinAlgError:   # no derivatives here: the caller stops where it is
+        nan = np.full(d, np.nan)
+        return _Local(float('inf'), nan, np.full((d, d), np.nan), sensitivity, run)
     covariance_change = (run.covariance[1:d + 1] - run.covariance[d + 1:]) * per_step
     information = np.einsum('ikp,pq,jkq->ij', sensitivity, g_inv, sensitivity)
     weighted = g_inv[None] @ covariance_change
@@ -428,6 +434,10 @@ def estimate(model, noise_std, start, lower, upper, *, process_scale, biased,
     return Estimate(theta, covariance, noise, run, p_values, evaluations, history)
 
 
+class FilterErrorFailed(ValueError):
+    """A window filter error cannot identify (the filter diverged); ``str`` is the reason."""
+
+
 @dataclass
 class FilterErrorResult:
     """The filter-error identification of one window of the reentry vehicle."""
@@ -468,8 +478,11 @@ def filter_error(states, inputs, imu, dt, sensors=None, *, a_priori=DEFAULT_APRI
     lower = LOWER_IDENTIFIABLE if lower is None else np.asarray(lower, dtype=float)
     upper = UPPER_IDENTIFIABLE if upper is None else np.asarray(upper, dtype=float)
     stated = stated_noise(sensors)
-    found = estimate(model, stated, start, lower, upper, process_scale=PROCESS_SCALE,
-                     biased=BIASED_OUTPUTS, **options)
+    try:
+        found = estimate(model, stated, start, lower, upper, process_scale=PROCESS_SCALE,
+                         biased=BIASED_OUTPUTS, **options)
+    except np.linalg.LinAlgError as exc:    # no positive-definite innovation covariance
+        raise FilterErrorFailed(f'the filter diverged at the estimate ({exc})') from None
     factor = found.noise_std / stated
     coloured = found.whiteness_p < WHITENESS_LEVEL
     poor = [OUTPUT_NAMES[i] for i in np.flatnonzero(coloured & (factor > INADEQUATE_FACTOR))]

@@ -31,7 +31,7 @@ from ..windowing import (contiguous_window_starts, DEFAULT_SAMPLE_PERIOD, DEFAUL
                          sample_spacing, window_seed)
 from .a_priori import DEFAULT_APRIORI, preset_model
 from .equation_error import equation_error
-from .filter_error import filter_error, warm_up_filter_error
+from .filter_error import filter_error, FilterErrorFailed, warm_up_filter_error
 from .fitness import WindowFitness
 from .fusion import ErrorBudget, WindowFusion
 from .optimisers import minimise, OPTIMISERS, output_error_lm
@@ -150,7 +150,6 @@ def _identify_with_imu(algorithm, times, states, inputs, imu, dt, fixed, *, seed
         raise ValueError(f'{algorithm} needs an IMU sample at every stamp of the window: '
                          f'{missing} of {len(times)} missing')
     segment = DEFAULT_SEGMENT if segment is None and algorithm in ('pipeline', 'fem') else segment
-    started = time.perf_counter()
     if algorithm == 'pipeline':
         result = identify_window_pipeline(times, states, inputs, imu, sensors, seed=seed,
                                           index=index, a_priori=a_priori, fixed_matrix=fixed,
@@ -163,9 +162,28 @@ def _identify_with_imu(algorithm, times, states, inputs, imu, dt, fixed, *, seed
                               identifiable_covariance=result.covariance,
                               budget=result.budget)
     if algorithm == 'fem':
-        return _identify_filter_error(times, states, inputs, imu, dt, fixed, seed=seed,
-                                      index=index, segment=segment, sensors=sensors,
-                                      a_priori=a_priori)
+        try:
+            return _identify_filter_error(times, states, inputs, imu, dt, fixed, seed=seed,
+                                          index=index, segment=segment, sensors=sensors,
+                                          a_priori=a_priori)
+        except FilterErrorFailed as exc:    # the window is published from equation error
+            estimate = _equation_error_window(algorithm, times, states, inputs, imu, dt,
+                                              fixed, index=index, segment=segment,
+                                              sensors=sensors, a_priori=a_priori)
+            estimate.info['filter_error_failed'] = str(exc)
+            estimate.info['reason'] = '; '.join(filter(None, [
+                f'filter error failed: {exc}; equation error published',
+                estimate.info.get('reason', '')]))
+            return estimate
+    return _equation_error_window(algorithm, times, states, inputs, imu, dt, fixed,
+                                  index=index, segment=segment, sensors=sensors,
+                                  a_priori=a_priori)
+
+
+def _equation_error_window(algorithm, times, states, inputs, imu, dt, fixed, *, index, segment,
+                           sensors, a_priori):
+    """Equation error on one window (:func:`~.equation_error.equation_error`)."""
+    started = time.perf_counter()
     ee = equation_error(states, inputs, imu, dt, sensors, a_priori=a_priori)
     parameters = to_parameters(ee.identifiable, ee.info['split'])
     errors, sum_errors = published_uncertainty(ee.covariance)
