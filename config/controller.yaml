@@ -11,3 +11,4 @@ controller:
     dt: 0.03                      # s, the simulator's sample period
     update_delay: 1.5             # s after a window's end its estimate is considered
     max_change: 0.5               # relative change of the gains per accepted estimate
+    max_deviation: 0.5            # relative distance of the gains from the a-priori design

@@ -81,6 +81,9 @@ def test_limited_gain_moves_at_most_the_fraction_asked():
     out = limited_gain(current, designed, 0.25)
     assert np.linalg.norm(out - current) == pytest.approx(0.25 * np.linalg.norm(current))
     np.testing.assert_array_equal(limited_gain(current, 1.1 * current, 0.25), 1.1 * current)
+    # bounded adaptation: never farther than max_deviation from the a-priori design
+    far = limited_gain(1.4 * current, 3 * current, 1.0, origin=current, max_deviation=0.5)
+    assert np.linalg.norm(far - current) == pytest.approx(0.5 * np.linalg.norm(current))
 
 
 def test_a_schedule_of_the_wrong_shape_or_order_is_refused_in_one_line():
@@ -140,3 +143,17 @@ def test_the_control_study_runs_from_the_command_line_and_its_report_regenerates
     with pytest.raises(SystemExit) as exit_status:
         cli.main(['bench', '--study', 'control', '--vehicles', 'broken', '--out', str(out)])
     assert exit_status.value.code == 2
+
+
+@pytest.mark.filterwarnings('ignore::RuntimeWarning')
+def test_an_estimate_the_design_cannot_use_is_refused_and_the_controller_flies_on():
+    law = a_priori_controller(DT)
+    start = law.gain.copy()
+    values, std = a_priori_estimate()
+    values['a43'] = 1e30           # finite, determined, and no model can be linearised with it
+    law.offer(1.47, values, std, adequate=True, centre=np.full(10, np.nan))
+    u = law.command(2.97, trim().state)
+    assert not law.changes[-1].accepted
+    assert law.changes[-1].reason.startswith('design failed: ')
+    np.testing.assert_array_equal(law.gain, start)
+    assert np.all(np.isfinite(u))

@@ -12,7 +12,8 @@ With ``adapt`` (the default) each fused estimate (/reentry/fused_parameters) is 
 window's status (/reentry/identifier/status, by the window's end) and considered
 ``update_delay`` s of simulation time after the window's end: a window the identifier flagged
 inadequate, or an estimate whose needed quantities are not determined, changes nothing; an
-accepted design moves the gains at most ``max_change`` of the way, and only when the blended
+accepted design moves the gains at most ``max_change`` of the way, never farther than
+``max_deviation`` from the a-priori design, and only when the blended
 gains pass the checks on the identified model (docs/control.md).  Every change goes out on
 /reentry/controller/gains, every decision in the log and on /diagnostics.
 """
@@ -69,15 +70,18 @@ class Controller(Node):
                 ('update_delay', 1.5, 'Simulation time after a window ends at which its '
                  'estimate is considered, s.'),
                 ('max_change', 0.5, 'Largest relative change of the gains (Frobenius norm) '
-                 'per accepted estimate.'))]
-        for name, value in zip(('dt', 'update_delay', 'max_change'), numbers):
+                 'per accepted estimate.'),
+                ('max_deviation', 0.5, 'Largest relative distance (Frobenius norm) of the gains '
+                 'from the a-priori design.'))]
+        for name, value in zip(('dt', 'update_delay', 'max_change', 'max_deviation'), numbers):
             if not (isinstance(value, float) and math.isfinite(value) and value > 0):
                 raise ParameterException(
                     f'Reason: {name}: must be a positive number, not {value!r}', name)
-        dt, delay, change = numbers
+        dt, delay, change, deviation = numbers
         try:
             self.law = a_priori_controller(dt, CommandSchedule.from_flat(schedule),
-                                           update_delay=delay, max_change=change)
+                                           update_delay=delay, max_change=change,
+                                           max_deviation=deviation)
         except (ValueError, DesignError) as exc:
             raise ParameterException(f'Reason: schedule: {exc}', 'schedule') from None
         self.commands_sent = self.estimates = self.rejected = self.decided = self.late = 0

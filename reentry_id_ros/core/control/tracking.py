@@ -221,11 +221,22 @@ def identified_model(values, std, fixed_matrix, point, dt, a_priori, centre=None
     return linearise('reduced', coefficient_matrix(parameters, fixed_matrix), point, dt)
 
 
-def limited_gain(current, designed, max_change):
-    """Return ``designed``, or the gain ``max_change`` (relative, Frobenius) towards it."""
+def limited_gain(current, designed, max_change, origin=None, max_deviation=np.inf):
+    """Return the gain ``max_change`` (relative, Frobenius) of the way to ``designed``, at most.
+
+    With ``origin`` (the a-priori design) the result is then projected onto the ball of
+    relative radius ``max_deviation`` around it (bounded adaptation: however the estimates
+    wander, the gains stay near a design known to fly).
+    """
     step = np.linalg.norm(designed - current)
     allowed = max_change * np.linalg.norm(current)
-    return designed if step <= allowed else current + (allowed / step) * (designed - current)
+    gain = designed if step <= allowed else current + (allowed / step) * (designed - current)
+    if origin is not None:
+        deviation = np.linalg.norm(gain - origin)
+        radius = max_deviation * np.linalg.norm(origin)
+        if deviation > radius:
+            gain = origin + (radius / deviation) * (gain - origin)
+    return gain
 
 
 @dataclass
@@ -246,8 +257,9 @@ class TrackingController:
     :meth:`command` returns the deflections for a measured state; estimates offered with
     :meth:`offer` are considered at the first sample at least ``update_delay`` s after their
     window's end (so the same flight gives the same updates however late the estimates came
-    within that delay), each at most ``max_change`` of the way from the current gain
-    (:func:`limited_gain`); the blended gain must pass :func:`check_design` on the identified
+    within that delay), each at most ``max_change`` of the way from the current gain and never
+    farther than ``max_deviation`` from the a-priori design (:func:`limited_gain`); the blended
+    gain must pass :func:`check_design` on the identified
     model, otherwise the current gain stays.  ``changes`` keeps every decision.
     """
 
@@ -257,6 +269,7 @@ class TrackingController:
     schedule: CommandSchedule = field(default_factory=CommandSchedule)
     update_delay: float = 1.5       # s after the window's end
     max_change: float = 0.5
+    max_deviation: float = 0.5
     fixed_matrix: np.ndarray = None     # a-priori fixed part of K (identified designs)
     a_priori: np.ndarray = None         # a-priori a11..a62
     start_time: float = 0.0
@@ -309,10 +322,14 @@ class TrackingController:
             phi, gamma = identified_model(values, std, self.fixed_matrix, self.point, self.dt,
                                           self.a_priori, centre)
             gain = limited_gain(self.gain, design_tracking(phi, gamma, self.dt).gain,
-                                self.max_change)
+                                self.max_change, self.design.gain, self.max_deviation)
             check_design(gain, *design_model(phi, gamma, self.dt))
         except DesignError as exc:
             self.changes.append(GainChange(t, window_end, False, str(exc)))
+            return
+        except Exception as exc:  # noqa: B902 - a bad estimate must never stop the controller
+            self.changes.append(GainChange(
+                t, window_end, False, f'design failed: {type(exc).__name__}: {exc}'))
             return
         self.gain = gain
         self.changes.append(GainChange(t, window_end, True, 'estimate accepted', gain.copy()))
