@@ -225,12 +225,13 @@ class Controller(Node):
 
     def destroy_node(self):
         """Say what the controller did (and that no estimate came, if none did)."""
-        level, message, fields = self.health()
+        _, message, fields = self.health()
+        super().destroy_node()
+        # logged once the node is gone: a context shut down by a signal has no /rosout
         self.get_logger().info(f'{message}; {fields["commands_sent"]} commands sent, '
                                f'{fields["estimates_received"]} estimates received, '
                                f'{fields["gain_changes"]} gain changes, '
                                f'{fields["gains_kept"]} kept')
-        super().destroy_node()
 
     def publish_diagnostics(self):
         """Publish the controller's health on /diagnostics (once a second)."""
