@@ -5,7 +5,7 @@ import numpy as np
 
 from reentry_id_ros.commands import cli
 from test_calibration import calibrated, calibration
-from reentry_id_ros.experiment.accuracy_cases import controlled
+from reentry_id_ros.experiment.accuracy_cases import controlled, METHODS
 from reentry_id_ros.core.estimation.equation_error import equation_error
 from reentry_id_ros.core.model.parameters import IDENTIFIABLE_NAMES, to_identifiable
 from reentry_id_ros.core.estimation.a_priori import AprioriModel, DEFAULT_APRIORI
@@ -148,3 +148,17 @@ def test_published_covariance_matches_the_spread_over_sensor_noise():
         assert np.all(result.standard_errors >= sigmas[-1] * (1 - 1e-9))
     ratio = np.std(estimates, axis=0) / np.mean(sigmas, axis=0)
     assert np.all((ratio > 0.75) & (ratio < 1.3)), dict(zip(IDENTIFIABLE_NAMES, ratio))
+
+
+def test_filter_error_joins_the_accuracy_study_on_request(tmp_path):
+    out = tmp_path / 'fem'
+    assert cli.main(['bench', '--study', 'accuracy', '--winds', 'normal', '--windows', '2',
+                     '--flights', '1', '--methods', 'ee,fem', '--workers', '1',
+                     '--no-progress', '--out', str(out)]) == 0
+    results = load_study_results(str(out))
+    assert results['settings']['methods'] == ['ee', 'fem']
+    fem = results['flights'][0]['methods']['fem']
+    assert np.all(np.isfinite(fem['identifiable']))
+    assert np.all(np.array(fem['standard_errors']) > 0)
+    assert '| quantity | ee err | fem err | ee cov | fem cov |' in (out / 'table.md').read_text()
+    assert StudySettings().methods == tuple(m for m in METHODS if m != 'fem')

@@ -3,7 +3,7 @@ import argparse
 import os
 import sys
 
-from reentry_id_ros.experiment.accuracy_cases import METHODS
+from reentry_id_ros.experiment.accuracy_cases import DEFAULT_METHODS, METHODS
 from reentry_id_ros.commands.arguments import add_swarm_arguments, positive_int
 from reentry_id_ros.core.model.excitation import EXCITATIONS
 from reentry_id_ros.experiment.accuracy_study import (load_study_results, run_accuracy_study,
@@ -71,8 +71,9 @@ def add_arguments(parser):
     parser.add_argument('--figure-run', type=int, default=0,
                         help='run whose estimates Figures 6-7 show (default 0)')
     study = parser.add_argument_group('--study accuracy')
-    study.add_argument('--methods', type=_csv_choice(METHODS), default=METHODS,
-                       help='comma-separated subset of ' + ','.join(METHODS) + '; default all')
+    study.add_argument('--methods', type=_csv_choice(METHODS), default=DEFAULT_METHODS,
+                       help='comma-separated subset of ' + ','.join(METHODS) + '; default all '
+                            'but fem (filter error, docs/filter-error.md)')
     study.add_argument('--sensors', type=_csv_choice(SENSOR_CHOICES), default=('realistic',),
                        help='comma-separated subset of realistic,ideal; default realistic')
     study.add_argument('--excitations', type=_csv_choice(tuple(EXCITATIONS)),

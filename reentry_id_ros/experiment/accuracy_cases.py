@@ -37,6 +37,7 @@ from reentry_id_ros.core.estimation.a_priori import preset_model
 from reentry_id_ros.core.estimation.identification import EstimateFusion, identify_window
 from reentry_id_ros.core.estimation.optimisers import minimise, output_error_lm
 from reentry_id_ros.core.estimation.output_error import identifiable_covariance
+from reentry_id_ros.core.estimation.filter_error import filter_error
 from reentry_id_ros.core.estimation.pipeline import DEFAULT_SEGMENT, identify_window_pipeline
 from reentry_id_ros.core.estimation.sensor_knowledge import sensor_knowledge
 from reentry_id_ros.core.model.sensors import sensor_model
@@ -44,7 +45,9 @@ from reentry_id_ros.core.simulation.flight import SimulationConfig, simulate_fli
 from reentry_id_ros.core.simulation.trim import trim
 from reentry_id_ros.core.windowing import DEFAULT_WINDOW_LENGTH
 
-METHODS = ('lfpio', 'ee', 'oe_lfpio', 'oe_lm', 'pipeline', 'fused')
+METHODS = ('lfpio', 'ee', 'oe_lfpio', 'oe_lm', 'pipeline', 'fused', 'fem')
+#: The methods the study runs unless asked (``fem``, filter error, on request: 0.8 s a window).
+DEFAULT_METHODS = METHODS[:-1]
 #: A window is studied only while the flight is controlled: alpha within this of trim and |beta|
 #: below it, rad (10 deg).  In strong winds the stability augmentation can lose the vehicle
 #: (alpha beyond 40 deg); those windows are counted, not used.
@@ -109,6 +112,10 @@ def _identify(method, window, seed, options):
     if method == 'ee':
         result = equation_error(states, inputs, imu, dt, options['sensors'])
         return MethodWindow(result.identifiable, result.standard_errors,
+                            time.perf_counter() - started)
+    if method == 'fem':     # a window whose filter diverges fails (FilterErrorFailed)
+        result = filter_error(states, inputs, imu, dt, options['sensors'], seed=seed)
+        return MethodWindow(result.identifiable, _standard_errors(result.covariance),
                             time.perf_counter() - started)
     stabilised = WindowFitness(states, inputs, dt, fixed, segment=options['segment'])
     if method == 'oe_lfpio':

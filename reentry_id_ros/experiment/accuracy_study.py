@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reentry_id_ros.experiment.accuracy_cases import METHODS, run_case
+from reentry_id_ros.experiment.accuracy_cases import DEFAULT_METHODS, METHODS, run_case
 from reentry_id_ros.core.model.excitation import EXCITATIONS
 from reentry_id_ros.core.model.parameters import IDENTIFIABLE_NAMES, N_IDENTIFIABLE
 from reentry_id_ros.core.model.wind import WIND_LEVELS
@@ -47,7 +47,7 @@ class StudySettings:
     sensors: tuple = ('realistic',)
     excitations: tuple = ('3211',)
     truth_models: tuple = ('reduced',)
-    methods: tuple = METHODS
+    methods: tuple = DEFAULT_METHODS
     flights: int = 3                 # seeds per case: seed, seed + 1, ...
     windows: int = 20                # windows per flight
     seed: int = 1
