@@ -132,3 +132,26 @@ def test_the_makefile_passes_the_callers_domain_through(caller):
                             capture_output=True, text=True, timeout=60, env=env)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == f'domain={caller.get("ROS_DOMAIN_ID", "")} range=LOCALHOST'
+
+
+def test_the_closed_loop_demo_flies_with_the_controller_and_draws_the_loop(tmp_path):
+    with ros_domain() as (domain, env):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        result = subprocess.run(
+            [str(REENTRY_ID), 'demo', '--closed-loop', '--windows', '2', '--rate', '2',
+             '--vehicle', str(ROOT / 'config' / 'vehicles' / 'damaged_elevon.yaml'),
+             '--timeout', '300'],
+            capture_output=True, text=True, timeout=360, cwd=tmp_path, env=env)
+    assert result.returncode == 0, result.stdout + result.stderr
+    out = result.stdout
+    bag = next(p for p in (tmp_path / 'bags').glob('demo_*') if not p.name.endswith('_logs'))
+    assert (bag / 'closed_loop.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert f'figure of the closed loop (alpha, bank, surfaces, gains): {bag}' in out
+    assert 'closed loop: the controller changed its gains' in out
+    # 101 samples: sample 0 flown by the augmentation, every other one by a command
+    assert 'simulator, external control: commands_applied 100, commands_held 0' in out
+    assert 'bag holds every published sample: yes' in out
+    counts = metadata_of(bag)['topics_with_message_count']
+    recorded = {c['topic_metadata']['name']: c['message_count'] for c in counts}
+    assert recorded['/reentry/surface_commands'] == 101
+    assert recorded['/reentry/controller/gains'] >= 1

@@ -229,12 +229,21 @@ def _run_in_domain(args, output_dir, domain, domain_source):
     elapsed = time.monotonic() - started
     status = _report(bag_path, args.windows, published, elapsed)
     if args.closed_loop:
-        _closed_loop_report(processes['controller'], processes['simulator'])
+        _closed_loop_report(processes['controller'], processes['simulator'], bag_path)
     return status
 
 
-def _closed_loop_report(controller, simulator):
-    """Print the controller's gain decisions and the simulator's count of commands."""
+def _closed_loop_report(controller, simulator, bag_path):
+    """Print the controller's decisions and the simulator's commands; draw the loop."""
+    from reentry_id_ros.experiment.control_study import plot_closed_loop_bag
+    from reentry_id_ros.io.bag import BagError
+    try:
+        figure = plot_closed_loop_bag(bag_path, Path(bag_path) / 'closed_loop.png')
+    except (BagError, OSError) as exc:
+        print(f'demo: no closed-loop figure: {exc}', file=sys.stderr)
+        figure = None
+    if figure is not None:
+        print(f'figure of the closed loop (alpha, bank, surfaces, gains): {figure}')
     lines = controller.log().splitlines()
     changed = [line for line in lines if ': gains changed' in line]
     kept = [line for line in lines if ': gains kept' in line]

@@ -19,6 +19,7 @@ first accepted change.  Runs on the campaign engine (:func:`~.running.run_study`
 import json
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -197,6 +198,54 @@ def plot_history(results, path):
     axes[-1].set_xlabel('time, s (grey: the damage)')
     fig.suptitle(f'closed loop, {flight["vehicle"]} vehicle, {flight["wind"]} winds, seed '
                  f'{flight["seed"]}')
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def plot_closed_loop_bag(bag_path, path, schedule=None):
+    """Figure of a recorded closed-loop flight: alpha and bank against their commands, gains.
+
+    ``schedule``: the controller's :class:`~..core.control.tracking.CommandSchedule` (None: the
+    default one); the commands are drawn from it and the a-priori trim.  Returns ``path``, or
+    None when the bag holds no controller gains.
+    """
+    from reentry_id_ros.core.control.tracking import CommandSchedule
+    from reentry_id_ros.core.simulation.trim import trim
+    from reentry_id_ros.io import messages
+    from reentry_id_ros.io.bag import read_flight, read_messages
+    gains = [(messages.stamp_to_time(msg.header.stamp), dict(zip(msg.name, msg.position)))
+             for topic, _, _, msg in read_messages(bag_path)
+             if topic == messages.CONTROLLER_GAINS_TOPIC]
+    if not gains:
+        return None
+    flight, _ = read_flight(bag_path)
+    schedule = schedule or CommandSchedule()
+    commands = np.array([schedule.at(t - flight.time[0]) for t in flight.time])
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    axes[0].plot(flight.time, np.degrees(flight.states[:, 3]), label='measured')
+    axes[0].plot(flight.time, np.degrees(trim().state[3]) + commands[:, 0], 'k--', lw=0.8,
+                 label='command')
+    axes[1].plot(flight.time, np.degrees(flight.states[:, 5]), label='measured')
+    axes[1].plot(flight.time, commands[:, 1], 'k--', lw=0.8, label='command')
+    axes[2].plot(flight.time, flight.inputs, lw=0.8)
+    axes[2].legend(['elevator', 'aileron', 'rudder'], fontsize=7)
+    end = float(flight.time[-1])
+    for name in ('elevator/angle_of_attack', 'aileron/bank_angle', 'rudder/sideslip_angle'):
+        times = [t for t, _ in gains] + [end]
+        values = [g[name] / gains[0][1][name] for _, g in gains]
+        axes[3].step(times, values + values[-1:], where='post', label=name)
+    for ax, label in zip(axes, ('alpha, deg', 'bank angle, deg', 'surfaces, deg',
+                                'gain / a-priori design\'s')):
+        ax.set_ylabel(label)
+    for ax in (axes[0], axes[1], axes[3]):
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel('time, s')
+    fig.suptitle(f'{Path(bag_path).name}: the closed loop, read back from the bag')
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
