@@ -53,7 +53,10 @@ def test_signal_stops_every_node_within_2_s_mid_optimisation(launcher, sig):
     assert not report.truncated
     # At least the first window (50 samples) was flown before the signal.
     assert flight.n_samples >= 50
-    assert reader.message_counts[m.STATES_TOPIC] == flight.n_samples
+    # every recorded state pairs with its controls, but the last: rclpy's signal handler shuts
+    # the context down from its own thread, and can do so between the publishes of a sample
+    # (seen once in ~10 runs: 68 states, 67 controls)
+    assert reader.message_counts[m.STATES_TOPIC] - flight.n_samples in (0, 1)
 
 
 def test_recorder_killed_leaves_a_bag_readable_to_its_last_flush(launcher):
