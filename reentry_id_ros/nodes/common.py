@@ -39,7 +39,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.node import Node
@@ -268,14 +268,21 @@ def spin_node(node_class, args=None):
     node = start_node(node_class, args)
     if node is None:
         return EXIT_CONFIGURATION
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
     try:
-        rclpy.spin_until_future_complete(node, node.done)
+        executor.spin_until_future_complete(node.done)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:    # RCLError: the signal shut rclpy down while the executor made its
         if rclpy.ok():      # wait set (ros2/rclpy#398; ros2cli catches it too)
             raise
     finally:
+        # the executor first (its guard conditions and the wait-set generator it keeps
+        # between spins, which refer to the node's entities), then the node. Once a finished
+        # simulator stayed 5 s in rclpy's destroy_when_not_in_use (soak test, busy cores);
+        # whether this order prevents that is not established: it was not seen again
+        executor.shutdown(timeout_sec=0)
         node.destroy_node()
         rclpy.try_shutdown()
     return node.exit_status
