@@ -281,7 +281,7 @@ def spin_node(node_class, args=None):
         # the executor first (its guard conditions and the wait-set generator it keeps
         # between spins, which refer to the node's entities), then the node. Once a finished
         # simulator stayed 5 s in rclpy's destroy_when_not_in_use (soak test, busy cores);
-        # whether this order prevents that is not established: it was not seen again
+        # whether this order prevents that is not established (it is rare)
         executor.shutdown(timeout_sec=0)
         node.destroy_node()
         rclpy.try_shutdown()
