@@ -211,3 +211,32 @@ def test_the_robustness_study_scores_the_method_asked_on_the_same_flights(tmp_pa
     stages = {w['stage'] for w in flight['windows']}
     assert stages == {'fem'} if method == 'fem' else stages <= {'ee', 'combined', 'oe'}
     assert '| own | normal |' in (out / 'table.md').read_text()
+
+
+def test_a_lost_flight_is_scored_up_to_its_last_finite_sample_and_untrimmable_draws_redrawn(
+        monkeypatch):
+    from reentry_id_ros.core.model.telemetry import Flight
+    from reentry_id_ros.experiment import robustness
+    n = 120
+    states = np.zeros((n, 10))
+    imu = np.zeros((n, 6))
+    imu[60:, 2] = np.nan            # a vehicle that blew up at sample 60
+    flight = Flight(np.arange(n) * 0.03, states, np.zeros((n, 3)), imu=imu,
+                    true_states=states, true_imu=imu)
+    cut = robustness.until_lost(flight)
+    assert cut.n_samples == 60 and np.all(np.isfinite(cut.imu))
+    assert robustness.until_lost(cut) is cut
+    # a draw without a level trim is drawn again, from the seed: the same seed, the same vehicle
+    tried = []
+    real = robustness.ActualVehicle
+
+    def first_fails(vehicle):
+        tried.append(vehicle)
+        if len(tried) == 1:
+            raise RuntimeError('trim failed')
+        return real(vehicle)
+    monkeypatch.setattr(robustness, 'ActualVehicle', first_fails)
+    drawn = robustness.trimmable_random_vehicle(7)
+    assert len(tried) == 2 and drawn == tried[1] and drawn != tried[0]
+    monkeypatch.setattr(robustness, 'ActualVehicle', real)
+    assert robustness.trimmable_random_vehicle(7) == robustness.trimmable_random_vehicle(7)

@@ -36,7 +36,7 @@ import json
 import os
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -47,6 +47,7 @@ from reentry_id_ros.core.model.sensors import (AIR_DATA_NOISE_STD, IMU_NOISE_STD
 from reentry_id_ros.core.model.vehicle_spec import (nominal_vehicle, random_vehicle,
                                                     vehicle_from_mapping)
 from reentry_id_ros.core.model.wind import WIND_LEVELS
+from reentry_id_ros.core.simulation.actual import ActualVehicle
 from reentry_id_ros.core.simulation.flight import SimulationConfig, simulate_world
 from reentry_id_ros.core.simulation.trim import trim
 from reentry_id_ros.core.simulation.truth import local_truth
@@ -93,6 +94,43 @@ def _biased_sensors():
                        imu_bias=imu_bias, description='realistic, biased air data and IMU')
 
 
+#: Draws of an off-nominal vehicle tried before a flight gives up (each seeded from the last).
+VEHICLE_DRAWS = 10
+
+
+def trimmable_random_vehicle(seed, spread=0.25):
+    """Return the first seeded random vehicle that trims in level flight (docs/vehicles.md).
+
+    A draw whose corrections leave no level trim at the reference condition is no vehicle to
+    fly (seen on one draw in 72: the trim's root finder made no progress); the next draw is
+    seeded from the flight's seed and the attempt, so the same seed gives the same vehicle.
+    """
+    for attempt in range(VEHICLE_DRAWS):
+        vehicle = random_vehicle(seed if attempt == 0 else seed * 1000 + attempt, spread)
+        try:
+            ActualVehicle(vehicle)
+        except RuntimeError:        # no trim
+            continue
+        return vehicle
+    raise RuntimeError(f'no trimmable vehicle in {VEHICLE_DRAWS} draws from seed {seed}')
+
+
+def until_lost(flight):
+    """Return ``flight`` up to its first non-finite sample (a vehicle lost: nothing to score)."""
+    arrays = [flight.states, flight.true_states, flight.imu]
+    bad = np.zeros(flight.n_samples, dtype=bool)
+    for array in arrays:
+        if array is not None:
+            bad |= ~np.all(np.isfinite(array), axis=1)
+    if not bad.any():
+        return flight
+    end = int(np.argmax(bad))
+    cut = {name: getattr(flight, name)[:end] for name in
+           ('time', 'states', 'inputs', 'wind', 'imu', 'true_states', 'true_imu')
+           if getattr(flight, name) is not None}
+    return replace(flight, **cut)
+
+
 def world_flight(world, wind, seed, windows):
     """Return (flight, actual vehicle, sensor spec told or None, damage time or None)."""
     duration = windows * DEFAULT_WINDOW_LENGTH * 0.03 + 0.03
@@ -100,7 +138,7 @@ def world_flight(world, wind, seed, windows):
     if world in ('own', 'biased', 'noise_5x'):
         vehicle = nominal_vehicle('reduced')
     if world == 'off_nominal':
-        vehicle = random_vehicle(seed, 0.25)
+        vehicle = trimmable_random_vehicle(seed)
     elif world == 'damaged':
         damage = 0.5 * duration
         vehicle = vehicle_from_mapping({
@@ -117,6 +155,7 @@ def world_flight(world, wind, seed, windows):
     config = SimulationConfig(wind=wind, seed=seed, duration=duration, sensors=sensors,
                               vehicle=vehicle)
     flight, simulator = simulate_world(config)
+    flight = until_lost(flight)
     if world == 'no_metadata':
         flight = _without_metadata(flight)
     return flight, simulator.vehicle, told, damage
