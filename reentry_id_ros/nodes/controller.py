@@ -28,8 +28,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from reentry_id_ros.core.control.closed_loop import a_priori_controller
-from reentry_id_ros.core.control.tracking import (CommandSchedule, DesignError, TRACKED_STATES,
-                                                  window_centre)
+from reentry_id_ros.core.control.tracking import CommandSchedule, DesignError, TRACKED_STATES
+from reentry_id_ros.core.simulation.truth import operating_point
 from reentry_id_ros.core.model.telemetry import INPUT_NAMES, STATE_NAMES
 from reentry_id_ros.core.windowing import DEFAULT_WINDOW_LENGTH
 from reentry_id_ros.io import messages
@@ -172,7 +172,7 @@ class Controller(Node):
         pairs = [self._samples[k] for k in stamps]
         if len(pairs) < DEFAULT_WINDOW_LENGTH or any(v is None for p in pairs for v in p):
             return None
-        return window_centre([p[0] for p in pairs], [p[1] for p in pairs])
+        return operating_point([p[0] for p in pairs], [p[1] for p in pairs])
 
     def on_fused(self, msg):
         """Keep a fused estimate by name until its window's status is in."""

@@ -25,10 +25,10 @@ from ..estimation.sensor_knowledge import FlightSensors, sensor_knowledge
 from ..model.parameters import IDENTIFIABLE_NAMES, PARAMETER_NAMES, SUM_NAMES
 from ..model.telemetry import Flight
 from ..simulation.flight import FlightSimulator
-from ..simulation.trim import linearise, trim
+from ..simulation.trim import trim
+from ..simulation.truth import operating_point
 from ..windowing import DEFAULT_WINDOW_LENGTH, window_seed
-from .tracking import (CommandSchedule, design_tracking, GainChange, TrackingController,
-                       vehicle_design, window_centre)
+from .tracking import CommandSchedule, GainChange, TrackingController, vehicle_design
 
 CONTROLLERS = ('fixed', 'identified', 'oracle')
 #: Loss of control: |alpha - alpha command| above this, deg.
@@ -96,9 +96,8 @@ def a_priori_controller(dt, schedule=None, start_time=0.0, **options):
 
 
 def _oracle_design(vehicle, t, dt):
-    phi, gamma = linearise(vehicle.model, vehicle.matrix(t), vehicle.trim_point, dt,
-                           vehicle.corrections(t))
-    return design_tracking(phi, gamma, dt)
+    return vehicle_design(vehicle.trim_point, dt, vehicle.corrections(t), vehicle.model,
+                          vehicle.matrix(t))
 
 
 class _Identification:
@@ -167,9 +166,9 @@ def fly_closed_loop(config, controller='identified', schedule=None, algorithm='p
             law.changes.append(GainChange(t, float('nan'), True, 'the actual vehicle changed',
                                           law.gain.copy()))
             result.gains.append((t, law.gain.copy()))
-        accepted = sum(c.accepted for c in law.changes)
+        decided = len(law.changes)
         command = law.command(t, measured)
-        if sum(c.accepted for c in law.changes) != accepted:
+        if any(c.accepted for c in law.changes[decided:]):
             result.gains.append((t, law.gain.copy()))
         if identification is not None and (k + 1) % identification.length == 0:
             w = slice(k + 1 - identification.length, k + 1)
@@ -180,7 +179,7 @@ def fly_closed_loop(config, controller='identified', schedule=None, algorithm='p
             if fused is not None:
                 result.estimates.append((t, fused, adequate))
                 law.offer(t, *estimate_by_name(fused), adequate,
-                          window_centre(rows['states'][w], rows['inputs'][w]))
+                          operating_point(rows['states'][w], rows['inputs'][w]))
         if _lost(sim.last_true_state, rows['commands'][-1]):
             result.lost_at = t
             break

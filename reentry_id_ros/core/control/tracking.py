@@ -21,14 +21,12 @@ stops while a surface is at its limit (conditional integration, no wind-up).
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from ..estimation.a_priori import preset_model
-from ..model.aerodynamics import coefficient_matrix, N_FEATURES, tangent_model
-from ..model.dynamics import aerodynamic_features
+from ..model.aerodynamics import coefficient_matrix, tangent_model
 from ..model.parameters import IDENTIFIABLE_NAMES, PARAMETER_NAMES, to_identifiable
 from ..simulation.flight import SURFACE_LIMIT
-from ..simulation.trim import linearise
+from ..simulation.trim import discrete_lqr, linearise
 
 _DEG = np.pi / 180.0
 #: States the controller feeds back: alpha, beta, mu, p, q, r (indices of the state vector).
@@ -137,20 +135,23 @@ def design_tracking(phi, gamma, dt):
     a, b = design_model(phi, gamma, dt)
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise DesignError('the model has a non-finite entry')
-    q = np.diag(1.0 / _STATE_SCALE ** 2)
-    r = np.diag(1.0 / _INPUT_SCALE ** 2)
     try:
-        p = scipy.linalg.solve_discrete_are(a, b, q, r)
+        gain = discrete_lqr(a, b, np.diag(1.0 / _STATE_SCALE ** 2),
+                            np.diag(1.0 / _INPUT_SCALE ** 2))
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise DesignError(f'no Riccati solution: {exc}') from None
-    gain = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
     radius, margins = check_design(gain, a, b)
     return TrackingDesign(gain, radius, margins)
 
 
-def vehicle_design(point, dt, corrections=None):
-    """Design on the full (Keshmiri) model at ``point``: a-priori (None) or an actual vehicle's."""
-    phi, gamma = linearise('full', np.zeros((6, 10)), point, dt, corrections)
+def vehicle_design(point, dt, corrections=None, model='full', matrix=None):
+    """Design on a vehicle's model at ``point``: the a-priori model, or an actual vehicle's.
+
+    The Keshmiri fit with ``corrections`` (None: the a-priori model itself), or an actual
+    vehicle's ``model`` with its K ``matrix`` (the reduced model's) and corrections.
+    """
+    matrix = np.zeros((6, 10)) if matrix is None else matrix
+    phi, gamma = linearise(model, matrix, point, dt, corrections)
     return design_tracking(phi, gamma, dt)
 
 
@@ -162,19 +163,6 @@ def undetermined(values, std, needed=NEEDED, max_relative=MAX_RELATIVE_STD):
         if not (np.isfinite(value) and np.isfinite(sigma) and sigma <= max_relative * abs(value)):
             out.append(name)
     return out
-
-
-def window_centre(states, inputs):
-    """Return a window's operating point: the mean features (10,) of its states and inputs.
-
-    The point equation error expands the a-priori model about (the window's mean), so the
-    fused estimate of a window is the vehicle's tangent there.
-    """
-    features = np.empty((len(states), N_FEATURES))
-    for k in range(len(states)):
-        aerodynamic_features(np.asarray(states[k], float), np.asarray(inputs[k], float),
-                             features[k])
-    return features.mean(axis=0)
 
 
 def at_design_point(values, centre):
@@ -303,8 +291,9 @@ class TrackingController:
     def offer(self, window_end, values, std, adequate, centre=None):
         """Queue an estimate (by name) of the window ending at ``window_end``, s.
 
-        ``centre`` (10,): the window's operating point (:func:`window_centre`), where the
-        estimate is the vehicle's tangent; None: the estimate is taken as it is at trim.
+        ``centre`` (10,): the window's operating point
+        (:func:`~..simulation.truth.operating_point`), where the estimate is the vehicle's
+        tangent; None: the estimate is taken as it is at trim.
         """
         self._pending.append((float(window_end), dict(values), dict(std), bool(adequate),
                               None if centre is None else np.asarray(centre, dtype=float)))

@@ -111,6 +111,12 @@ def linearise(model, matrix, point, dt, corrections=None):
     return phi, gamma
 
 
+def discrete_lqr(a, b, q, r):
+    """Return the discrete LQR gain K (u = -K x) of (A, B) with weights Q, R (the DARE's)."""
+    p = scipy.linalg.solve_discrete_are(a, b, q, r)
+    return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+
+
 def design_stability_augmentation(point=None, dt=0.03, corrections=None):
     """Discrete LQR on the feedback states of the full model linearised at the trim point.
 
@@ -121,10 +127,8 @@ def design_stability_augmentation(point=None, dt=0.03, corrections=None):
     idx = list(FEEDBACK_STATES)
     a = phi[np.ix_(idx, idx)]
     b = gamma[idx, :]
-    q = np.diag(1.0 / _STATE_SCALE ** 2)
-    r = np.diag(1.0 / _INPUT_SCALE ** 2)
-    p = scipy.linalg.solve_discrete_are(a, b, q, r)
-    gain = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+    gain = discrete_lqr(a, b, np.diag(1.0 / _STATE_SCALE ** 2),
+                        np.diag(1.0 / _INPUT_SCALE ** 2))
     closed_loop = np.abs(np.linalg.eigvals(a - b @ gain))
     if closed_loop.max() >= 1.0:
         raise RuntimeError('stability augmentation design failed: closed loop unstable')
