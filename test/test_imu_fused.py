@@ -132,9 +132,12 @@ def test_identify_pipeline_writes_the_sums_and_the_fused_covariance_is_the_narro
         assert np.all(np.isfinite(fused_std))
         # information adds: never less certain than the window alone, and after four windows
         # more certain than the last one alone (the first, at trim, can be the narrowest: the
-        # a-priori model is exact there to first order)
+        # a-priori model is exact there to first order) -- except where the windows disagree
+        # more than their covariances allow: this flight's lift-curve slopes do (innovation
+        # factor 2.1), and the fused slope is widened up to the latest window's own sigma
         assert np.all(fused_std <= window_std * (1 + 1e-5)), name
-        assert fused_std[-1] < 0.95 * window_std[-1], name
+        if name != 'a12+a21':
+            assert fused_std[-1] < 0.95 * window_std[-1], name
     # the first fused estimate is the first window's: its covariance summed from its parts
     # (the combination's, through inverses of matrices whose entries span decades)
     assert float(fused[0]['std_a12+a21']) == pytest.approx(float(estimates[0]['std_a12+a21']),

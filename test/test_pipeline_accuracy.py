@@ -87,6 +87,19 @@ def test_both_branches_of_the_publication_rule_are_taken():
     assert stages == {'ideal': 'combined', 'normal': 'ee'}
 
 
+def test_an_output_error_covariance_not_positive_definite_is_not_combined(monkeypatch):
+    # measured once in an uncontrolled strong-wind window: combined with an indefinite C_OE,
+    # the published covariance had a negative variance
+    from reentry_id_ros.core.estimation import pipeline
+    window = _window(FLIGHTS['ideal'], 1)
+    assert identify_window_pipeline(*window, seed=3).stage == 'combined'
+    indefinite = np.diag(np.r_[-1e-6, np.full(13, 1e-6)])
+    monkeypatch.setattr(pipeline, 'identifiable_covariance', lambda *args: indefinite)
+    estimate = identify_window_pipeline(*window, seed=3)
+    assert estimate.stage == 'ee' and estimate.info['consistency_chi2'] == np.inf
+    assert np.all(np.diag(estimate.covariance) > 0)
+
+
 def test_pipeline_ablation_and_input_checks(normal_flight):
     t, x, u, imu, sensors = _window(normal_flight, 2)
     only_ee = identify_window_pipeline(t, x, u, imu, sensors, stages=('ee',))

@@ -86,6 +86,56 @@ def test_the_air_data_lag_is_found_from_the_data_and_is_the_same_online_and_offl
                for s in range(0, 300, 50))
 
 
+def test_the_lags_the_data_do_not_exclude_widen_the_window_and_a_stated_lag_does_not():
+    from reentry_id_ros.core.estimation.reconstruction import plausible_delays
+    # decisive scores keep one lag; scores within their noise keep the whole span
+    assert plausible_delays([[0.0, -2.4, -2.6, -0.2, 0.1]] * 3, 2) == (2,)
+    assert plausible_delays([[0.0, 0.15, 0.34, 0.46, 0.61]] * 10, 0) == (0,)
+    assert plausible_delays([[0.0, 0.03, 0.03, -0.03, 0.01]], 0) == (0, 1, 2, 3, 4)
+    # calm air, `flight` sensors (0.05 deg, 2 samples of lag): the lag is not determined
+    calm = _flight(random_vehicle(6607, 0.15), sensors='flight', wind='none', seed=6607,
+                   windows=4)
+    found = FlightSensors(sensor_knowledge(calm.imu_noise_std))
+    stated = sensor_knowledge(calm.imu_noise_std, spec=sensor_model('flight'))
+    from reentry_id_ros.core.estimation.equation_error import equation_error
+    for s in range(0, 200, 50):
+        window = calm.states[s:s + 50], calm.inputs[s:s + 50], calm.imu[s:s + 50]
+        sensors = found.for_window(*window)
+        untold = equation_error(*window, 0.03, sensors)
+        told = equation_error(*window, 0.03, stated)
+    lags = [k for k in untold.budget.common if k.startswith('air_data_lag_')]
+    assert len(sensors.air_data_delays) > 1 and 2 in sensors.air_data_delays
+    assert len(lags) == len(sensors.air_data_delays) - 1
+    assert not any(k.startswith('air_data_lag_') for k in told.budget.common)
+    moves = sum(np.outer(untold.budget.common[k], untold.budget.common[k]) for k in lags)
+    assert np.all(np.diag(untold.covariance) >= np.diag(moves))
+    assert np.diag(moves)[1] > 0.1 * untold.covariance[1, 1]   # the lift-curve slope's
+
+
+def test_the_fused_quantity_is_a_mean_of_its_own_windows_and_its_covariance_is_its_errors():
+    # windows whose errors correlate -0.5 to -0.99 between two quantities, each window its
+    # own: the optimal gain moves each quantity by the other's innovation and leaves it outside
+    # its windows' values in 12 % of the updates (measured); this gain keeps each inside, and
+    # its covariance is the estimate's (Monte Carlo: 4000 flights of 6 windows)
+    rng = np.random.default_rng(7)
+    covariances = []
+    for _ in range(6):
+        rho, std = rng.uniform(-0.99, -0.5), rng.uniform(0.5, 2.0, 2) * [1.0, 3.0]
+        covariances.append(np.array([[1.0, rho], [rho, 1.0]]) * np.outer(std, std))
+    fusion = WindowFusion(2, np.zeros(2))
+    errors = []
+    for _ in range(4000):
+        fusion.reset()
+        values = []
+        for covariance in covariances:
+            values.append(np.linalg.cholesky(covariance) @ rng.standard_normal(2))
+            fused = fusion.update(values[-1], covariance)
+            assert np.all(fused.estimate >= np.min(values, axis=0) - 1e-12)
+            assert np.all(fused.estimate <= np.max(values, axis=0) + 1e-12)
+        errors.append(fused.estimate)
+    np.testing.assert_allclose(np.cov(np.array(errors).T), fused.covariance, rtol=0.1)
+
+
 def _fusion_run(change_at=None, windows=20, seed=0, follows=1.0):
     """Fuse a synthetic flight: quantities that follow ``follows`` x a model's trend.
 

@@ -68,7 +68,7 @@ from .a_priori import DEFAULT_APRIORI
 from .adequacy import coloured_residual_covariance, INADEQUATE_FACTOR, whiteness, WHITENESS_LEVEL
 from .fusion import ErrorBudget
 from .reconstruction import (air_data_delay, aligned, delay_scores, high_frequency_noise,
-                             imu_high_frequency_noise, Reconstruction)
+                             imu_high_frequency_noise, plausible_delays, Reconstruction)
 from .regression import (checked_telemetry, design, equation_of_rows, EQUATIONS, N_ENTRIES,
                          row_noise, sample_rows)
 from .uncertainty import scaled_inverse
@@ -432,9 +432,12 @@ def equation_error(states, inputs, imu, dt, sensors, *, a_priori=DEFAULT_APRIORI
 def _equation_error(states, inputs, imu, dt, sensors, a_priori):
     started = time.perf_counter()
     states, inputs, imu = _check(states, inputs, imu)
-    delay = sensors.air_data_delay
+    delay, lags = sensors.air_data_delay, sensors.air_data_delays
     if delay is None:
-        delay = air_data_delay(delay_scores(states, inputs, imu))
+        scores = delay_scores(states, inputs, imu)
+        delay = air_data_delay(scores)
+        lags = plausible_delays(scores, delay)
+    measured = states, inputs, imu
     states, inputs, imu = aligned(states, inputs, imu, delay)
     high_frequency = np.nan_to_num(high_frequency_noise(states, imu, dt))
     stated = sensors.state_noise_std
@@ -444,7 +447,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
     # the noise that decides which channels are reconstructed: the data's best estimate
     estimate = np.where(stated > 0, np.minimum(stated, high_frequency), high_frequency)
     window = _Window(states, inputs, imu, dt, sensors, a_priori, np.zeros(N_STATES))
-    window.delay = delay
+    window.delay, window.plausible_delays = delay, lags
     window.channels = _noise_channels(window, sensors)
     air = {c: (float(stated[c]), float(min(stated[c], high_frequency[c])), 'stated')
            if stated[c] > 0 else (float(high_frequency[c]),) * 2 + ('data',)
@@ -480,7 +483,8 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
                         for e in range(len(EQUATIONS))])
         if attempt == 0:
             # second pass: each equation weighed by its own residual RMS
-            weights = weights / np.maximum(rms, RMS_FLOOR)[window.eq]
+            equation_weights = 1.0 / np.maximum(rms, RMS_FLOOR)
+            weights = weights * equation_weights[window.eq]
             continue
         if not probe:
             break
@@ -501,8 +505,42 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
             probe = False       # one more solve, with the reconstruction decided
     imu_sources = {f'imu_{c}': (float(imu_noise[c]), 'data')
                    for c in range(N_IMU_CHANNELS) if not sensors.imu_noise_std[c] > 0}
+    window.lag_effects = _lag_effects(measured, dt, sensors, a_priori, (delay, lags), theta,
+                                      estimate, imu_noise, equation_weights, air)
     return _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
                     started, rms, imu_sources)
+
+
+def _lag_effects(measured, dt, sensors, a_priori, lags, theta, estimate, imu_noise,
+                 equation_weights, air):
+    """Return {label: (p,)}: the estimate's moves to the other lags the data do not exclude.
+
+    ``lags`` (the lag used, the plausible lags): each plausible lag's estimate less the used
+    one's, over 1 / sqrt(their count) (the second moment about the estimate of a lag equally
+    likely to be any of them).  Both come from one solve of the final stage (the noise levels,
+    equation weights and linearisation of the estimate found) on the same samples, so the move
+    is the lag's alone: the regressors' alignment and the reconstruction it decides.
+    """
+    delay, plausible = lags
+    if len(plausible) < 2:
+        return {}
+    n = len(measured[0]) - max(plausible)
+    variances = {c: air[c][1] ** 2 for c in AIR_CHANNELS}
+    solved = {}
+    for d in plausible:
+        states, inputs, imu = (x[:n] for x in aligned(*measured, d))
+        window = _Window(states, inputs, imu, dt, sensors, a_priori, np.zeros(N_STATES))
+        window.reconstruction = Reconstruction.of_window(states, imu, dt, estimate, inputs)
+        weights = equation_weights[window.eq] / row_noise(states, imu_noise, dt)
+        start = theta if len(theta) == len(window.unknown) else window.prior_mean
+        y, a = window.columns()
+        eiv = _errors_in_variables(window, start, weights, window.unknown)
+        solved[d] = _solve(a, y, weights, window.prior, window.prior_mean, eiv, variances,
+                           len(window.unknown))[0][:N_IDENTIFIABLE]
+    scale = 1.0 / np.sqrt(len(plausible))
+    return {f'air_data_lag_{d}': np.concatenate([(solved[d] - solved[delay]) * scale,
+                                                 np.zeros(len(theta) - N_IDENTIFIABLE)])
+            for d in plausible if d != delay}
 
 
 def _systematic_effects(window, theta, a, weights, eiv, air):
@@ -510,7 +548,8 @@ def _systematic_effects(window, theta, a, weights, eiv, air):
 
     The errors-in-variables correction over the noise level's own +/-20 %; V_a's noise, which
     attenuates the Mach slopes uncorrected (:data:`CORRECTED_CHANNELS`), at the size of its
-    correction; the capped correction against the (nearly) full one; each considered bias.
+    correction; the capped correction against the (nearly) full one; the moves to the air data's
+    other plausible lags (:func:`_lag_effects`); each considered bias.
     """
     known = len(window.unknown)
     y, _ = window.columns(theta)
@@ -530,6 +569,7 @@ def _systematic_effects(window, theta, a, weights, eiv, air):
                'airspeed_noise': solve({**variances, 0: air[0][0] ** 2},
                                        corrections={**eiv, **airspeed}) - base,
                'correction_cap': solve(variances, cap=CORRECTION_BAND) - base}
+    effects.update(window.lag_effects)
     bias_effects = {}
     for kind, channel, sd in window.biases:
         states, imu = window.states.copy(), window.imu.copy()
@@ -588,4 +628,5 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
         {'names': IDENTIFIABLE_NAMES, 'split': window.split, 'centre': window.centre,
          'fixed': window.fixed_matrix,
          'bias_effects': bias_effects, 'air_data_delay': window.delay,
+         'air_data_delays': window.plausible_delays,
          'reconstruction_ratios': window.reconstruction.ratios})

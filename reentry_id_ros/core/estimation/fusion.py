@@ -26,13 +26,29 @@ cancels), the gain is K = (P^- H^T + sum_l s_l (H s_l - f_w,l)^T) S^-1, and
 
     x = x^- + K nu,  P = (I - K H) P^- (I - K H)^T + K R_w K^T,  s_l = (I - K H) s_l + K f_w,l
 
-with R_w the window's own noise; the published covariance is H P H^T + sum_l H s_l s_l^T H^T +
+with R_w the window's own noise (this update, the Joseph form, is the covariance of the
+estimate for any gain K); the published covariance is H P H^T + sum_l H s_l s_l^T H^T +
 the latest window's structure widening (the coloured-residual bound repeats with the
 excitation: it is not averaged).  Fusing twenty windows that share a bias does not claim to
 know it twenty times better; an error that moves each window's estimate differently (an
 a-priori entry whose regressor changes from window to window) partly cancels, as it does in
-the fused estimate.  Solved in coordinates scaled to unit diagonal: window covariances span
-many decades (1e-20 relative for noise-free data).
+the fused estimate.
+
+**The gain.**  K is the per-quantity gain: quantity i moves by Cov(its error, nu_i) / S_ii
+times its own innovation nu_i, the trend factors by theirs with each quantity's innovation, and
+the covariance is the update above for this K (the Joseph form: exact for any gain).  The
+optimal K = C S^-1 also moves each quantity by the other quantities' innovations, through the
+windows' correlations; those are the least reliable part of a window's covariance (the
+a-priori model's linearised moves, the reconstruction, the model-structure errors), and the
+full gain leverages them: the lift's constant and Mach slope, correlated near -1 within a
+window, moved the fused lift-curve slope by +637 and -638 of its sigma from two windows that
+were both within 0.3 sigma of the truth, and left it 1.6 sigma off (calm air, `flight`
+sensors, off-nominal vehicles).  Measured on five kinds of world, ten windows, the fused
+estimate after the last (docs/robustness.md): 1-sigma / 2-sigma shares 0.62-0.76 / 0.87-0.97
+with the full gain, 0.71-0.82 / 0.96-1.0 with this one, for 0-2 fewer quantities within 10 %.
+Each fused quantity lies between its prediction and its window's value; with windows of equal
+covariance it is the running mean, whose covariance is R / w, whatever their correlations
+(tested).
 
 **Innovations larger than allowed.**  Where a quantity's mean squared innovation z over the
 windows fused (since the start or the last change) exceeds the 95 % point of its distribution
@@ -57,6 +73,7 @@ import numpy as np
 from scipy import stats
 
 from .uncertainty import unit_diagonal
+
 
 #: Innovation (in sigmas) of any quantity that is taken for a change of the vehicle: with 14
 #: quantities, 5 sigma is a false-alarm rate of 1e-5 per window for Gaussian errors.
@@ -296,11 +313,12 @@ class WindowFusion:
         else:
             count, squares = self._innovations
             self._innovations = (count + 1, squares + z_scores ** 2)
-        # K = Cov(prior error, innovation) S^-1, solved in coordinates scaled to unit diagonal:
-        # window covariances span many decades (1e-20 relative for noise-free data)
+        # the per-quantity gain (module docstring, "The gain"): each quantity's own innovation
+        # only, K[:, i] = Cov(state error, innovation i) / S_ii
         cross = predicted[:, :p] - before.T @ apart
-        spread, scale = unit_diagonal(spread)
-        gain = np.linalg.solve(spread, (cross / scale[None, :]).T).T / scale[None, :]
+        gain = np.zeros((size, p))
+        gain[p:] = cross[p:] / np.diag(spread)[None, :]
+        gain[:p] = np.diag(np.diag(cross[:p]) / np.diag(spread))
         keep = np.eye(size)
         keep[:, :p] -= gain
         self.state = self.state + gain @ innovation

@@ -35,7 +35,7 @@ from .fitness import WindowFitness
 from .fusion import ErrorBudget
 from .optimisers import minimise, output_error_lm
 from .output_error import identifiable_covariance
-from .uncertainty import scaled_inverse
+from .uncertainty import scaled_inverse, unit_diagonal
 
 #: Stages of the default pipeline, in order.
 STAGES = ('ee', 'lfpio', 'lm')
@@ -98,7 +98,8 @@ def identify_window_pipeline(times, states, inputs, imu, sensors, *, seed=1, ind
     info = {'ee_identifiable': ee.identifiable, 'ee_covariance': ee.covariance,
             'ee_wall_s': ee.wall_s, 'names': IDENTIFIABLE_NAMES, 'split': split,
             'centre': ee.info['centre'],
-            'air_data_delay': ee.info['air_data_delay'], **adequacy_info(ee, sensors)}
+            'air_data_delay': ee.info['air_data_delay'],
+            'air_data_delays': ee.info['air_data_delays'], **adequacy_info(ee, sensors)}
     window = WindowFitness(states, inputs, dt, fixed, segment=segment)
     q_oe, evaluations = _output_error_stages(window, ee, split, stages, info, seed=seed,
                                              population=population, iterations=iterations,
@@ -168,10 +169,9 @@ def _publication(window, ee, q_oe, split, combine, info):
     c_oe = identifiable_covariance(window, q_oe, split)
     info['oe_covariance'] = c_oe
     difference = q_oe - ee.identifiable
-    if np.all(np.isfinite(c_oe)):
+    chi2 = np.inf    # an output-error covariance that is not positive definite: not used
+    if _positive_definite(c_oe):
         chi2 = float(difference @ np.linalg.solve(ee.covariance + c_oe, difference))
-    else:
-        chi2 = np.inf
     limit = float(stats.chi2.ppf(CONSISTENCY_PROBABILITY, N_IDENTIFIABLE))
     info.update(consistency_chi2=chi2, consistency_limit=limit)
     if not combine:
@@ -183,3 +183,14 @@ def _publication(window, ee, q_oe, split, combine, info):
     budget = ee.budget.weighted(covariance @ i_ee, covariance @ i_oe, c_oe)
     return (covariance @ (i_ee @ ee.identifiable + i_oe @ q_oe), covariance, budget,
             'combined')
+
+
+def _positive_definite(covariance):
+    """Tell whether ``covariance`` is finite and positive definite (in unit-diagonal form)."""
+    if not (np.all(np.isfinite(covariance)) and np.all(np.diag(covariance) > 0)):
+        return False
+    try:
+        np.linalg.cholesky(unit_diagonal(0.5 * (covariance + covariance.T))[0])
+    except np.linalg.LinAlgError:
+        return False
+    return True

@@ -51,8 +51,10 @@ SMOOTHING_SAMPLES = 7
 RECONSTRUCTION_SHARE = 0.05
 #: ... and when the kinematics explain the channel's motion: the most likely Q / R at most this.
 #: A larger ratio means the wind moves the channel more than the noise does, where the
-#: local-level model (a random-walk wind) distorts real motion (measured in strong winds).
-RECONSTRUCTION_RATIO = 0.1
+#: local-level model (a random-walk wind) distorts real motion: measured in strong winds, and
+#: with `flight` sensors (0.05 deg) in normal winds at 0.1, where a smoothed beta left the roll
+#: and yaw derivatives 0.4-1.5 sigma high in every window of 7 of 8 flights (docs/robustness.md).
+RECONSTRUCTION_RATIO = 0.01
 
 
 def kinematic_rates(states, imu):
@@ -141,6 +143,33 @@ def air_data_delay(mean_scores):
     """
     best = int(np.argmin(mean_scores))
     return best if mean_scores[best] < DELAY_IMPROVEMENT else 0
+
+
+#: Spread of one window's :func:`delay_scores` from noise alone (the floor of the standard
+#: error that decides which lags the data cannot tell apart).
+DELAY_SCORE_NOISE = 0.05
+
+
+def plausible_delays(scores, delay):
+    """Return the lags (samples, ascending) the windows' ``scores`` (w, d) do not exclude.
+
+    A lag is excluded where its mean score is worse than the best's by more than
+    :data:`DELAY_IMPROVEMENT`'s size (the margin a lag needs to be taken) and two standard
+    errors (the windows' spread of the difference, at least :data:`DELAY_SCORE_NOISE` per
+    window); the span from the lowest lag not excluded to the highest, ``delay`` included.
+    In calm air the forces' response to a smooth 3-2-1-1 tells a 2-sample lag of noisy
+    (0.05 deg) angles from none poorly, and the estimate still depends on it
+    (docs/robustness.md): equation error widens its covariance by the moves to these lags.
+    """
+    scores = np.atleast_2d(np.asarray(scores, dtype=float))
+    n = len(scores)
+    difference = scores - scores[:, [int(np.argmin(scores.mean(axis=0)))]]
+    spread = difference.std(axis=0, ddof=1) if n > 1 else np.zeros(scores.shape[1])
+    error = np.maximum(spread, DELAY_SCORE_NOISE) / np.sqrt(n)
+    kept = difference.mean(axis=0) <= np.maximum(-DELAY_IMPROVEMENT, 2.0 * error)
+    kept[int(delay)] = True
+    lags = np.flatnonzero(kept)
+    return tuple(range(int(lags.min()), int(lags.max()) + 1))
 
 
 def aligned(states, inputs, imu, delay):

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..model.telemetry import N_IMU_CHANNELS, N_STATES
-from .reconstruction import air_data_delay, delay_scores, MAX_AIR_DATA_DELAY
+from .reconstruction import (air_data_delay, delay_scores, MAX_AIR_DATA_DELAY,
+                             plausible_delays)
 
 _DEG = np.pi / 180.0
 #: 1-sigma of constant biases considered when less is stated: flush-air-data class angles
@@ -51,6 +52,9 @@ class SensorKnowledge:
     #: lag of the air data behind the IMU, samples (None: not known; each window's own data
     #: decide, :func:`~.reconstruction.delay_scores`)
     air_data_delay: int = None
+    #: the lags the data do not exclude (:func:`~.reconstruction.plausible_delays`; empty: the
+    #: lag is stated), whose moves of the estimate widen its covariance
+    air_data_delays: tuple = ()
 
     def __post_init__(self):
         for name, size in (('state_noise_std', N_STATES), ('imu_noise_std', N_IMU_CHANNELS),
@@ -61,6 +65,7 @@ class SensorKnowledge:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         object.__setattr__(self, 'warnings', tuple(self.warnings))
+        object.__setattr__(self, 'air_data_delays', tuple(int(d) for d in self.air_data_delays))
         if self.air_data_delay is not None and not 0 <= int(self.air_data_delay) <= 50:
             raise ValueError(f'air_data_delay must be 0..50 samples, not {self.air_data_delay}')
 
@@ -98,9 +103,11 @@ class FlightSensors:
         if not self._scores:
             return self.sensors
         delay = air_data_delay(np.mean(self._scores, axis=0))
-        return replace(self.sensors, air_data_delay=delay,
-                       source=f'{self.sensors.source}; air-data lag {delay} samples from '
-                              f'the data ({len(self._scores)} windows)')
+        lags = plausible_delays(self._scores, delay)
+        return replace(self.sensors, air_data_delay=delay, air_data_delays=lags,
+                       source=f'{self.sensors.source}; air-data lag {delay} samples (the data '
+                              f'leave {lags[0]}-{lags[-1]}) from the data '
+                              f'({len(self._scores)} windows)')
 
 
 def _bias_std(fixed, drawn, default):
