@@ -17,7 +17,7 @@ DATA = pathlib.Path(__file__).resolve().parent / 'data'
 #: The platform the original records were made on.
 ORIGINAL = 'X86_V4'
 #: The platform the sample bags under bags/ were recorded on (update when re-recording them).
-SAMPLE_BAGS = 'X86_V4'
+SAMPLE_BAGS = 'X86_V3'
 #: The platform the closed-loop sample bag (bags/sample_closed_loop) was recorded on.
 SAMPLE_CLOSED_LOOP = 'X86_V3'
 
