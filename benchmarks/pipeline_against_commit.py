@@ -1,16 +1,15 @@
 """The default pipeline's CPU per window against an earlier commit's, side by side in one run.
 
-Simulates one flight (normal winds, realistic sensors) with this checkout, writes it to an MCAP
-bag, extracts the package of ``--commit`` (``git archive``) into a temporary folder, then runs,
-taking turns for ``--rounds`` rounds, a process of each version that reads the same bag with its
-own reader and identifies every window with its own default pipeline
+Simulates one flight (``--wind``, default normal; ``--sensors``, default realistic) with this
+checkout, writes it to an MCAP bag, extracts the package of ``--commit`` (``git archive``) into a
+temporary folder, then runs, taking turns for ``--rounds`` rounds, a process of each version that
+reads the same bag with its own reader and identifies every window with its own default pipeline
 (``identify_flight(flight, algorithm='pipeline', seed=1)``; ``accurate`` before it was renamed).
 Each process reports the CPU time (all its threads: ``time.process_time``) and the wall time of
 every window; the first window of each process (kernel compilation or cache loading) is left
-out.  Prints per round the median CPU
-and wall per window of each and their ratio, then the ratio of the medians over all rounds: the
-machines differ 3-4x from one session to the next, the ratio measured side by side is what
-carries over.
+out.  Prints per round the median CPU and wall per window of each and their ratio, then the
+ratio of the medians over all rounds: the machines differ 3-4x from one session to the next,
+the ratio measured side by side is what carries over.
 
 Run from the repository root: ``.venv/bin/python benchmarks/pipeline_against_commit.py``
 (``--commit f475eb5`` by default, the main of 2026-12-15 that issue 17 measured).
@@ -80,6 +79,11 @@ def main():
     parser.add_argument('--commit', default='f475eb5', help='the earlier commit (default f475eb5)')
     parser.add_argument('--windows', type=int, default=12, help='windows per process (default 12)')
     parser.add_argument('--rounds', type=int, default=3, help='rounds, taking turns (default 3)')
+    parser.add_argument('--wind', default='normal',
+                        help='wind level of the flight (default normal)')
+    parser.add_argument('--sensors', default='realistic',
+                        help='sensor level of the flight (default realistic; flight: the air '
+                             "data's lag, which calm air leaves undetermined)")
     args = parser.parse_args()
     print(f'load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)')
     with tempfile.TemporaryDirectory() as tmp:
@@ -89,11 +93,12 @@ def main():
         short = extract(args.commit, old)
         bag = tmp / 'flight.mcap'
         write_flight(bag, simulate_flight(SimulationConfig(
-            wind='normal', seed=1, sensors='realistic', duration=args.windows * 1.5 + 0.03)))
+            wind=args.wind, seed=1, sensors=args.sensors, duration=args.windows * 1.5 + 0.03)))
         versions = ((f'{short} (earlier)', old), ('this checkout', ROOT))
         medians = {label: {'cpu': [], 'wall': []} for label, _ in versions}
-        print(f'\nthe default pipeline, {args.windows} windows of one flight (first window of '
-              f'each process left out), {args.rounds} rounds taking turns')
+        print(f'\nthe default pipeline, {args.windows} windows of one flight ({args.wind} winds, '
+              f'{args.sensors} sensors; first window of each process left out), {args.rounds} '
+              'rounds taking turns')
         print('| round | version | load before | CPU s per window (median) | '
               'wall s per window (median) |')
         print('| ---: | --- | ---: | ---: | ---: |')

@@ -30,7 +30,9 @@ wind: the quantities within 10 % (median |relative error| over the windows) and 
 window, the +/-2-sigma coverage per quantity (min, median), the fused estimate's coverage over
 every fused estimate published and its quantities within 10 % after the last window, the
 detections of a change, the windows from the damage to the fused C_l,delta_a within 10 % of its
-new value, CPU s per window.  One task per flight on :mod:`~..campaign.engine`.
+new value, the share of windows each estimate was published from (the pipeline's equation
+error, its combination with output error; filter error or its fallback), CPU s per window.
+One task per flight on :mod:`~..campaign.engine`.
 """
 import json
 import os
@@ -257,6 +259,9 @@ def summarise(results, world, wind):
                                             for r in last])),
         'changes': int(sum(f['windows'][-1]['changes'] for f in flights if f['windows'])),
         'inadequate': int(sum(1 for r in rows if not r['adequate'])),
+        # which estimate each window published (the pipeline's stage: 'ee', 'combined'; 'fem')
+        'published': {stage: sum(1 for r in rows if r['stage'] == stage) / len(rows)
+                      for stage in sorted({r['stage'] for r in rows})},
         'cpu_s': float(np.median([f['cpu_s'] for f in flights])),
     }
     summary['coverage_min'] = float(np.min(summary['coverage']))
@@ -290,12 +295,18 @@ def _percent(value):
     return f'{100.0 * value:.0f} %'
 
 
+def _shares(published):
+    """Return 'ee 97 %, combined 3 %': the share of windows each estimate was published from."""
+    return ', '.join(f'{stage or "?"} {_percent(share)}' for stage, share
+                     in sorted(published.items(), key=lambda item: -item[1]))
+
+
 def markdown_table(results):
     """Return the study's table (Markdown): one row per world and wind."""
     lines = ['| world | wind | windows | within 10 % (of 14; median per window) | lift-curve '
              'slope error | coverage min / median | worst | fused coverage | fused within '
-             '10 % | changes detected | CPU s / window |',
-             '| --- | --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: | ---: |']
+             '10 % | changes detected | published | CPU s / window |',
+             '| --- | --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: | --- | ---: |']
     settings = results['settings']
     for world in settings['worlds']:
         for wind in settings['winds']:
@@ -310,7 +321,7 @@ def markdown_table(results):
                 + ', '.join(f'{IDENTIFIABLE_NAMES[k]} {_percent(s["coverage"][k])}'
                             for k in worst)
                 + f' | {_percent(s["fused_coverage"])} | {s["fused_within_10"]:.0f} | '
-                f'{s["changes"]} | {s["cpu_s"]:.2f} |')
+                f'{s["changes"]} | {_shares(s["published"])} | {s["cpu_s"]:.2f} |')
     return '\n'.join(lines) + '\n'
 
 
