@@ -86,7 +86,8 @@ def test_the_air_data_lag_is_found_from_the_data_and_is_the_same_online_and_offl
                for s in range(0, 300, 50))
 
 
-def test_the_lags_the_data_do_not_exclude_widen_the_window_and_a_stated_lag_does_not():
+def test_the_lags_the_data_do_not_exclude_widen_the_window_and_a_stated_lag_does_not(
+        monkeypatch):
     from reentry_id_ros.core.estimation.reconstruction import plausible_delays
     # decisive scores keep one lag; scores within their noise keep the whole span
     assert plausible_delays([[0.0, -2.4, -2.6, -0.2, 0.1]] * 3, 2) == (2,)
@@ -110,6 +111,20 @@ def test_the_lags_the_data_do_not_exclude_widen_the_window_and_a_stated_lag_does
     moves = sum(np.outer(untold.budget.common[k], untold.budget.common[k]) for k in lags)
     assert np.all(np.diag(untold.covariance) >= np.diag(moves))
     assert np.diag(moves)[1] > 0.1 * untold.covariance[1, 1]   # the lift-curve slope's
+
+    # a plausible lag whose solve fails is left out; the window is still published
+    from reentry_id_ros.core.estimation import equation_error as module
+    real, failing = module.aligned, max(sensors.air_data_delays)
+
+    def aligned(states, inputs, imu, delay):
+        if delay == failing and delay != sensors.air_data_delay:
+            raise np.linalg.LinAlgError('singular')
+        return real(states, inputs, imu, delay)
+
+    monkeypatch.setattr(module, 'aligned', aligned)
+    partial = equation_error(*window, 0.03, sensors)
+    assert set(partial.budget.common) == set(untold.budget.common) - {f'air_data_lag_{failing}'}
+    np.testing.assert_array_equal(partial.identifiable, untold.identifiable)
 
 
 def test_the_fused_quantity_is_a_mean_of_its_own_windows_and_its_covariance_is_its_errors():

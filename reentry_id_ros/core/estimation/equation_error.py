@@ -519,7 +519,8 @@ def _lag_effects(measured, dt, sensors, a_priori, lags, theta, estimate, imu_noi
     one's, over 1 / sqrt(their count) (the second moment about the estimate of a lag equally
     likely to be any of them).  Both come from one solve of the final stage (the noise levels,
     equation weights and linearisation of the estimate found) on the same samples, so the move
-    is the lag's alone: the regressors' alignment and the reconstruction it decides.
+    is the lag's alone: the regressors' alignment and the reconstruction it decides.  A lag
+    whose solve fails (singular, not finite) is left out: the window is still published.
     """
     delay, plausible = lags
     if len(plausible) < 2:
@@ -528,19 +529,24 @@ def _lag_effects(measured, dt, sensors, a_priori, lags, theta, estimate, imu_noi
     variances = {c: air[c][1] ** 2 for c in AIR_CHANNELS}
     solved = {}
     for d in plausible:
-        states, inputs, imu = (x[:n] for x in aligned(*measured, d))
-        window = _Window(states, inputs, imu, dt, sensors, a_priori, np.zeros(N_STATES))
-        window.reconstruction = Reconstruction.of_window(states, imu, dt, estimate, inputs)
-        weights = equation_weights[window.eq] / row_noise(states, imu_noise, dt)
-        start = theta if len(theta) == len(window.unknown) else window.prior_mean
-        y, a = window.columns()
-        eiv = _errors_in_variables(window, start, weights, window.unknown)
-        solved[d] = _solve(a, y, weights, window.prior, window.prior_mean, eiv, variances,
-                           len(window.unknown))[0][:N_IDENTIFIABLE]
+        try:
+            states, inputs, imu = (x[:n] for x in aligned(*measured, d))
+            window = _Window(states, inputs, imu, dt, sensors, a_priori, np.zeros(N_STATES))
+            window.reconstruction = Reconstruction.of_window(states, imu, dt, estimate, inputs)
+            weights = equation_weights[window.eq] / row_noise(states, imu_noise, dt)
+            start = theta if len(theta) == len(window.unknown) else window.prior_mean
+            y, a = window.columns()
+            eiv = _errors_in_variables(window, start, weights, window.unknown)
+            solved[d] = _solve(a, y, weights, window.prior, window.prior_mean, eiv, variances,
+                               len(window.unknown))[0][:N_IDENTIFIABLE]
+        except (np.linalg.LinAlgError, ValueError):
+            continue    # a lag whose solve fails moves nothing (the window stays published)
+    if delay not in solved:
+        return {}
     scale = 1.0 / np.sqrt(len(plausible))
     return {f'air_data_lag_{d}': np.concatenate([(solved[d] - solved[delay]) * scale,
                                                  np.zeros(len(theta) - N_IDENTIFIABLE)])
-            for d in plausible if d != delay}
+            for d in solved if d != delay and np.all(np.isfinite(solved[d]))}
 
 
 def _systematic_effects(window, theta, a, weights, eiv, air):
