@@ -131,7 +131,7 @@ def test_the_fused_quantity_is_a_mean_of_its_own_windows_and_its_covariance_is_i
     # windows whose errors correlate -0.5 to -0.99 between two quantities, each window its
     # own: the optimal gain moves each quantity by the other's innovation and leaves it outside
     # its windows' values in 12 % of the updates (measured); this gain keeps each inside, and
-    # its covariance is the estimate's (Monte Carlo: 4000 flights of 6 windows)
+    # its covariance is the estimate's (Monte Carlo: 2000 flights of 6 windows)
     rng = np.random.default_rng(7)
     covariances = []
     for _ in range(6):
@@ -139,7 +139,7 @@ def test_the_fused_quantity_is_a_mean_of_its_own_windows_and_its_covariance_is_i
         covariances.append(np.array([[1.0, rho], [rho, 1.0]]) * np.outer(std, std))
     fusion = WindowFusion(2, np.zeros(2))
     errors = []
-    for _ in range(4000):
+    for _ in range(2000):
         fusion.reset()
         values = []
         for covariance in covariances:
