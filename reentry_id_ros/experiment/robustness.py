@@ -233,7 +233,8 @@ def _within(q, truth):
 
 def summarise(results, world, wind):
     """Return the figures of one world and wind (module docstring), or None without flights."""
-    flights = [f for f in results['flights'] if f['world'] == world and f['wind'] == wind]
+    flights = sorted((f for f in results['flights'] if f['world'] == world and f['wind'] == wind),
+                     key=lambda f: f['seed'])    # the engine's order is the order they finished
     rows = [r for f in flights for r in f['windows'] if r['used']]
     if not rows:
         return None
