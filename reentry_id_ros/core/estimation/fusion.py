@@ -72,7 +72,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from .uncertainty import unit_diagonal
+from .uncertainty import positive_definite
 
 
 #: Innovation (in sigmas) of any quantity that is taken for a change of the vehicle: with 14
@@ -263,14 +263,9 @@ class WindowFusion:
         if any(f.shape != (self.size,) for f in common.values()):
             raise ValueError(f'each common error must be a move ({self.size},)')
         r = 0.5 * (budget.own + budget.own.T)
-        try:
-            if not (np.all(np.isfinite(z)) and np.all(np.isfinite(total))
-                    and r.shape == total.shape and np.all(np.isfinite(r))
-                    and np.all(np.isfinite(budget.structure))):
-                raise np.linalg.LinAlgError('not finite')
-            np.linalg.cholesky(unit_diagonal(0.5 * (total + total.T))[0])
-            np.linalg.cholesky(unit_diagonal(r)[0])
-        except np.linalg.LinAlgError:
+        if not (np.all(np.isfinite(z)) and r.shape == total.shape
+                and np.all(np.isfinite(budget.structure))
+                and positive_definite(total) and positive_definite(r)):
             self.rejected += 1
             if self.state is not None:
                 self._predict(drift)

@@ -35,7 +35,7 @@ from .fitness import WindowFitness
 from .fusion import ErrorBudget
 from .optimisers import minimise, output_error_lm
 from .output_error import identifiable_covariance
-from .uncertainty import scaled_inverse, unit_diagonal
+from .uncertainty import positive_definite, scaled_inverse
 
 #: Stages of the default pipeline, in order.
 STAGES = ('ee', 'lfpio', 'lm')
@@ -170,7 +170,7 @@ def _publication(window, ee, q_oe, split, combine, info):
     info['oe_covariance'] = c_oe
     difference = q_oe - ee.identifiable
     chi2 = np.inf    # an output-error covariance that is not positive definite: not used
-    if _positive_definite(c_oe):
+    if positive_definite(c_oe):
         chi2 = float(difference @ np.linalg.solve(ee.covariance + c_oe, difference))
     limit = float(stats.chi2.ppf(CONSISTENCY_PROBABILITY, N_IDENTIFIABLE))
     info.update(consistency_chi2=chi2, consistency_limit=limit)
@@ -183,14 +183,3 @@ def _publication(window, ee, q_oe, split, combine, info):
     budget = ee.budget.weighted(covariance @ i_ee, covariance @ i_oe, c_oe)
     return (covariance @ (i_ee @ ee.identifiable + i_oe @ q_oe), covariance, budget,
             'combined')
-
-
-def _positive_definite(covariance):
-    """Tell whether ``covariance`` is finite and positive definite (in unit-diagonal form)."""
-    if not (np.all(np.isfinite(covariance)) and np.all(np.diag(covariance) > 0)):
-        return False
-    try:
-        np.linalg.cholesky(unit_diagonal(0.5 * (covariance + covariance.T))[0])
-    except np.linalg.LinAlgError:
-        return False
-    return True

@@ -1,7 +1,8 @@
 """Cramer-Rao bounds of an output-error estimate, and of the identifiable sums of eq. (4).
 
-:func:`unit_diagonal` and :func:`scaled_inverse` solve and invert information and covariance
-matrices whose entries span many decades (the unknowns' units) without losing digits.
+:func:`unit_diagonal`, :func:`positive_definite` and :func:`scaled_inverse` check, solve and
+invert information and covariance matrices whose entries span many decades (the unknowns' units)
+without losing digits.
 
 The information matrix of output error with Gaussian white measurement noise is
 M = J^T J / sigma^2, J the (noise-scaled) output sensitivities; the Cramer-Rao bound of the
@@ -22,6 +23,22 @@ def unit_diagonal(matrix):
     scale = np.sqrt(np.abs(np.diag(matrix)))
     scale[scale == 0] = 1.0
     return matrix / np.outer(scale, scale), scale
+
+
+def positive_definite(matrix):
+    """Tell whether the symmetric part of ``matrix`` is finite and positive definite.
+
+    Checked by a Cholesky factorisation in coordinates scaled to unit diagonal
+    (:func:`unit_diagonal`), which a covariance whose entries span decades passes.
+    """
+    matrix = np.asarray(matrix, dtype=float)
+    if not np.all(np.isfinite(matrix)):
+        return False
+    try:
+        np.linalg.cholesky(unit_diagonal(0.5 * (matrix + matrix.T))[0])
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def scaled_inverse(matrix):
