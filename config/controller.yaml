@@ -12,3 +12,4 @@ controller:
     update_delay: 1.5             # s after a window's end its estimate is considered
     max_change: 0.5               # relative change of the gains per accepted estimate
     max_deviation: 0.5            # relative distance of the gains from the a-priori design
+    wait_for_subscribers: 1       # take the states once the simulator hears the commands

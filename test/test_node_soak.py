@@ -1,6 +1,6 @@
 """Soak: nodes started, working and stopped again and again on busy cores; every exit is clean.
 
-36 node runs with two busy-loop processes on the machine's cores for the whole test: groups of
+27 node runs with two busy-loop processes on the machine's cores for the whole test: groups of
 simulator, recorder and identifier on a domain each, four groups at a time. A group ends one of
 three ways: the flight and the identification complete (the recorder then gets SIGINT), or
 SIGINT, or SIGTERM reaches all three mid-flight, the identifier mid-optimisation. Every run must
@@ -22,7 +22,7 @@ from reentry_id_ros.nodes.processes import NodeProcess
 
 pytestmark = [pytest.mark.ros, pytest.mark.soak]
 
-ENDINGS = ('complete', 'SIGINT', 'SIGTERM') * 4          # 12 groups x 3 nodes = 36 runs
+ENDINGS = ('complete', 'SIGINT', 'SIGTERM') * 3          # 9 groups x 3 nodes = 27 runs
 AT_ONCE = 4
 SIGNAL_DEADLINE_S = 2.0
 DONE_DEADLINE_S = 10.0

@@ -112,7 +112,10 @@ def node_parameters(args, bag_name, output_dir, counts_file):
     if args.closed_loop:
         from reentry_id_ros.io import messages as m
         from reentry_id_ros.nodes.recorder import DEFAULT_TOPICS
-        params['controller'] = {'ros__parameters': {'use_sim_time': True}}
+        # the simulator and the recorder hear every command (the simulator waits for the
+        # controller's states subscription, made once both are matched)
+        params['controller'] = {'ros__parameters': {
+            'use_sim_time': True, 'wait_for_subscribers': 2}}
         params['recorder']['ros__parameters']['topics'] = list(DEFAULT_TOPICS) + [
             m.SURFACE_COMMANDS_TOPIC, m.CONTROLLER_GAINS_TOPIC]
     return params

@@ -22,6 +22,7 @@ import sys
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -73,6 +74,14 @@ class Controller(Node):
                  'per accepted estimate.'),
                 ('max_deviation', 0.5, 'Largest relative distance (Frobenius norm) of the gains '
                  'from the a-priori design.'))]
+        self.wait_for_subscribers = self.declare_parameter(
+            'wait_for_subscribers', 0, ParameterDescriptor(
+                description='Take the states only once /reentry/surface_commands has this many '
+                            'subscribers (the simulator and a recorder: 2), so that no command '
+                            'goes out before they hear it; 0: at once.', read_only=True)).value
+        if not (isinstance(self.wait_for_subscribers, int) and self.wait_for_subscribers >= 0):
+            raise ParameterException(f'Reason: wait_for_subscribers: must be an integer >= 0, '
+                                     f'not {self.wait_for_subscribers!r}', 'wait_for_subscribers')
         for name, value in zip(('dt', 'update_delay', 'max_change', 'max_deviation'), numbers):
             if not (isinstance(value, float) and math.isfinite(value) and value > 0):
                 raise ParameterException(
@@ -98,9 +107,14 @@ class Controller(Node):
         self._diagnostics = self.create_publisher(
             messages.TOPIC_CLASSES[messages.DIAGNOSTICS_TOPIC], messages.DIAGNOSTICS_TOPIC,
             messages.qos_profile(messages.DIAGNOSTICS_TOPIC))
-        # volatile: a controller acts on the samples from when it joined, never on old ones
-        self.create_subscription(messages.TOPIC_CLASSES[messages.STATES_TOPIC],
-                                 messages.STATES_TOPIC, self.on_state, STATES_QOS)
+        self._states = None
+        if self.wait_for_subscribers:
+            # a simulator waiting for the controller's states subscription flies only then;
+            # steady time: with use_sim_time no /clock comes before the flight
+            self._wait_timer = self.create_timer(0.02, self._subscribe_states_when_heard,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._subscribe_states()
         if self.adapt:
             self.create_subscription(
                 messages.TOPIC_CLASSES[messages.FUSED_PARAMETERS_TOPIC],
@@ -117,6 +131,18 @@ class Controller(Node):
         self.get_logger().info(
             f'a-priori design: closed-loop spectral radius {self.law.design.spectral_radius:.4f}'
             f'; {"adapting to" if self.adapt else "ignoring"} the fused estimates')
+
+    def _subscribe_states(self):
+        # volatile: a controller acts on the samples from when it joined, never on old ones
+        self._states = self.create_subscription(messages.TOPIC_CLASSES[messages.STATES_TOPIC],
+                                                messages.STATES_TOPIC, self.on_state, STATES_QOS)
+
+    def _subscribe_states_when_heard(self):
+        if self._commands.get_subscription_count() >= self.wait_for_subscribers:
+            self.destroy_timer(self._wait_timer)
+            self._subscribe_states()
+            self.get_logger().info(f'{messages.SURFACE_COMMANDS_TOPIC} has its '
+                                   f'{self.wait_for_subscribers} subscribers: taking the states')
 
     def _reject(self, what, exc):
         self.rejected += 1
