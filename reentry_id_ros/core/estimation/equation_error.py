@@ -26,10 +26,13 @@ each equation's own residual RMS (a second pass).
 **Noise.**  The air data's noise is taken as the larger of what was stated and what the data
 show: for alpha the smaller of two upper bounds, the high-frequency content of the channel after
 its kinematic prediction (:func:`~.reconstruction.high_frequency_noise`: turbulence counts
-too) and the excess of the lift, drag and pitch residuals over what the IMU explains (model error
-counts too); beta likewise, with the high-frequency bound divided by alpha's turbulence share
-(the Dryden lateral and vertical intensities are equal above 2,000 ft, MIL-F-8785C); V_a by its
-high-frequency bound divided by the same share.  :attr:`EquationErrorResult.noise` says which.
+too) and the excess of the lift, drag and pitch residuals over what the IMU explains, the fit's
+degrees of freedom taken out (model error counts too; each equation bounds it, the tightest
+decides: :mod:`.air_data_noise`); beta likewise, with the high-frequency bound divided by
+alpha's turbulence share (the Dryden lateral and vertical intensities are equal above 2,000 ft,
+MIL-F-8785C); V_a by its high-frequency bound (its noise is ft/s, turbulence's part in it is
+not alpha's share: divided by it, V_a's noise was a third of the sensor's in normal winds).
+:attr:`EquationErrorResult.noise` says which.
 
 **Errors in variables.**  The regressors' noise biases least squares toward zero; the corrected
 normal equations (X^T X - E[dX^T dX]) q = X^T z - E[dX^T dz] remove that to first order (method
@@ -56,7 +59,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import nnls
 from threadpoolctl import threadpool_limits
 
 from ..model.dynamics import aerodynamic_features
@@ -65,6 +67,7 @@ from ..model.aerodynamics import (coefficient_matrix, CY, C_ROLL, CN, F1, N_FEAT
 from ..model.parameters import IDENTIFIABLE_COLUMNS, IDENTIFIABLE_NAMES, N_IDENTIFIABLE
 from ..model.telemetry import N_IMU_CHANNELS, N_STATES
 from .a_priori import DEFAULT_APRIORI
+from .air_data_noise import air_noise, kept_share, residual_noise
 from .adequacy import coloured_residual_covariance, INADEQUATE_FACTOR, whiteness, WHITENESS_LEVEL
 from .fusion import ErrorBudget
 from .reconstruction import (air_data_delay, aligned, delay_scores, high_frequency_noise,
@@ -263,10 +266,12 @@ def _sensitivities(window, theta, weights):
     return out
 
 
-def _gradients(window, changes, sigma, a_weighted):
+def _gradients(window, changes, sigma, a_weighted, kept):
     """Return (g (N, 6, p), {channel: predicted residual sum of squares per equation (6,)}).
 
     g[i, e] = A_e^T dv_e/d(noise i) sigma_i for every noise source i (channel, sample).
+    ``kept`` (m,): the share of each row's noise the fit leaves in its residual, 1 - h_ii
+    (:func:`~.air_data_noise.kept_share`).
     """
     gradients = []
     predicted = {}
@@ -281,7 +286,7 @@ def _gradients(window, changes, sigma, a_weighted):
             g = np.zeros((len(range(parity, window.n, 2)) * n_equations, p))
             g[cells] = np.add.reduceat((a_weighted[rows] * delta[rows, None])[order], starts)
             gradients.append(g.reshape(-1, n_equations, p))
-            np.add.at(per_equation, window.eq[rows], delta[rows] ** 2)
+            np.add.at(per_equation, window.eq[rows], delta[rows] ** 2 * kept[rows])
         predicted[key] = per_equation
     return np.concatenate(gradients), predicted
 
@@ -350,31 +355,6 @@ def _check(states, inputs, imu):
     return states, inputs, imu
 
 
-def _air_noise(stated, high_frequency, residual):
-    """Return {air channel: (sigma used, the data's sigma, source)} (module docstring, "Noise").
-
-    The data's sigma is the estimate the errors-in-variables correction uses; the sigma used
-    for the covariance is the larger of it and the stated one.
-    """
-    share = 1.0
-    alpha_data = min(high_frequency[3], residual.get(3, np.inf))
-    if np.isfinite(alpha_data):
-        # alpha's high frequencies are turbulence by this factor (all of it where the
-        # equations leave none to alpha's noise)
-        share = max(1.0, high_frequency[3] / alpha_data) if alpha_data > 0 else np.inf
-    data = {3: alpha_data,
-            4: min(high_frequency[4], max(residual.get(4, 0.0), high_frequency[4] / share)),
-            0: high_frequency[0] / share}
-    out = {}
-    for channel, value in data.items():
-        value = float(value) if np.isfinite(value) else float(stated[channel])
-        if value > stated[channel]:
-            out[channel] = (value, value, 'data')
-        else:
-            out[channel] = (float(stated[channel]), value, 'stated')
-    return out
-
-
 def _corrected(information, rhs, correction, correction_rhs, cap):
     """Return (information - E_c, rhs - e_c): the correction limited to ``cap``.
 
@@ -398,21 +378,6 @@ def _corrected(information, rhs, correction, correction_rhs, cap):
     e = (root @ (u * (lam * factor)) @ u.T @ root.T) * np.outer(scale, scale)
     r = scale * (root @ shrink @ (inverse_root.T @ (correction_rhs / scale)))
     return information - e, rhs - r
-
-
-def _residual_noise(observed, predicted, sigma):
-    """Return {alpha, beta: sigma} that make the predicted residual sums of squares the observed.
-
-    Non-negative least squares over the equations for the two channels' variance scales, every
-    other channel at its sigma; model error counts as noise here (an upper bound).
-    """
-    keys = [(3, None), (4, None)]
-    others = sum((v for k, v in predicted.items() if k not in keys), np.zeros(len(observed)))
-    basis = np.array([predicted[k] for k in keys]).T
-    if not np.all(np.isfinite(basis)) or not np.any(basis):
-        return {}
-    scales, _ = nnls(basis, np.maximum(observed - others, 0.0))
-    return {k[0]: sigma[k] * np.sqrt(s) for k, s in zip(keys, scales)}
 
 
 def equation_error(states, inputs, imu, dt, sensors, *, a_priori=DEFAULT_APRIORI):
@@ -471,7 +436,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
     # 1. the noise, from the equations' residuals with the air data as measured (only then do
     #    its noise's effects show in them); 2. the reconstruction that noise calls for; 3. the
     #    estimate with it
-    probe = True
+    probe, rows = True, np.bincount(window.eq, minlength=len(EQUATIONS))  # rows per equation
     for attempt in range(6):
         variances = {c: air[c][1] ** 2 for c in AIR_CHANNELS}
         y, a = window.columns(theta)
@@ -489,11 +454,11 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
         if not probe:
             break
         changes = _sensitivities(window, theta, weights)
-        _, predicted = _gradients(window, changes, sigmas(), a * weights[:, None])
-        observed = np.array([np.sum(residual[window.eq == e] ** 2)
-                             for e in range(len(EQUATIONS))])
-        updated = _air_noise(stated, high_frequency,
-                             _residual_noise(observed, predicted, sigmas()))
+        aw = a * weights[:, None]
+        _, predicted = _gradients(window, changes, sigmas(), aw, kept_share(aw, information))
+        observed = np.bincount(window.eq, residual ** 2, minlength=len(EQUATIONS))
+        updated = air_noise(stated, high_frequency,
+                            residual_noise(observed, predicted, sigmas(), rows))
         moved = max(abs(updated[c][i] / air[c][i] - 1.0) if air[c][i] > 0 else 1.0
                     for c in AIR_CHANNELS for i in (0, 1))
         air = updated
@@ -591,7 +556,7 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
     """Covariance, adequacy and the result (module docstring, "Covariance")."""
     aw = a * weights[:, None]
     changes = _sensitivities(window, theta, weights)
-    gradients, predicted = _gradients(window, changes, sigmas(), aw)
+    gradients, predicted = _gradients(window, changes, sigmas(), aw, kept_share(aw, information))
     observed = np.array([np.sum(residual[window.eq == e] ** 2) for e in range(len(EQUATIONS))])
     expected = sum(predicted.values(), np.zeros(len(EQUATIONS)))
     factor = np.sqrt(np.maximum(1.0, observed / np.maximum(expected, 1e-300)))

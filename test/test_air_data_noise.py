@@ -1,0 +1,85 @@
+"""The air data's noise as the residuals bound it: the tightest equation, the fit's dof."""
+import numpy as np
+import pytest
+
+from reentry_id_ros.core.estimation.air_data_noise import (kept_share, NOISE_BOUND_SHARE,
+                                                           residual_noise)
+from reentry_id_ros.core.estimation.identification import identify_flight
+from reentry_id_ros.core.model.parameters import IDENTIFIABLE_NAMES
+from reentry_id_ros.core.model.sensors import AIR_DATA_NOISE_STD
+from reentry_id_ros.core.simulation.flight import SimulationConfig, simulate_world
+from reentry_id_ros.core.simulation.truth import local_truth
+from reentry_id_ros.experiment.robustness import nominal_vehicle
+
+ALPHA, BETA = (3, None), (4, None)
+ROWS = np.full(6, 50)
+
+
+def parts(alpha, beta, imu):
+    """Predicted sums of squares per equation (lift, drag, side, roll, pitch, yaw) at sigma 1."""
+    return {ALPHA: np.array(alpha, float), BETA: np.array(beta, float),
+            (None, 0): np.array(imu, float)}
+
+
+def test_a_noise_consistent_with_every_equation_is_the_least_squares_one():
+    predicted = parts([30, 10, 0, 0, 20, 0], [0, 0, 30, 10, 0, 10], [20] * 6)
+    # the residuals are what noise at 2x alpha's and 1x beta's sigma makes, exactly
+    observed = 4.0 * predicted[ALPHA] + predicted[BETA] + predicted[(None, 0)]
+    noise = residual_noise(observed, predicted, {ALPHA: 1.0, BETA: 1.0, (None, 0): 1.0}, ROWS)
+    assert noise[3] == pytest.approx(2.0)
+    assert noise[4] == pytest.approx(1.0)
+
+
+def test_structure_error_in_one_equation_is_bounded_by_the_tightest_other():
+    predicted = parts([30, 10, 0, 0, 20, 0], [0, 0, 30, 10, 0, 10], [20] * 6)
+    observed = predicted[ALPHA] + predicted[BETA] + predicted[(None, 0)]
+    observed[1] += 2000.0           # the drag equation's model error, no noise's
+    sigma = {ALPHA: 1.0, BETA: 1.0, (None, 0): 1.0}
+    noise = residual_noise(observed, predicted, sigma, ROWS)
+    # least squares alone puts alpha's noise where the drag residual wants it
+    others = predicted[BETA] + predicted[(None, 0)]
+    naive = np.sqrt(np.dot(predicted[ALPHA], observed - others) / np.dot(*[predicted[ALPHA]] * 2))
+    assert naive > 3.0
+    # lift and pitch hold it: at most their sums at two standard errors up, less the IMU's part
+    upper = observed * (1.0 + 2.0 * np.sqrt(2.0 / 50)) - predicted[(None, 0)]
+    bound = np.sqrt(min(upper[0] / 30.0, upper[4] / 20.0))
+    assert noise[3] == pytest.approx(bound)
+    assert 1.0 < noise[3] < 1.5
+    assert noise[4] == pytest.approx(1.0, rel=0.05)
+
+
+def test_an_equation_the_imu_alone_over_explains_bounds_nothing():
+    predicted = parts([30, 0, 0, 0, 30, 0], [0, 0, 30, 0, 0, 0], [20] * 6)
+    observed = predicted[ALPHA] + predicted[BETA] + predicted[(None, 0)]
+    observed[4] = 10.0              # below the IMU's 20: its noise model does not hold there
+    noise = residual_noise(observed, predicted, {ALPHA: 1.0, BETA: 1.0, (None, 0): 1.0}, ROWS)
+    assert noise[3] > 0.5           # not driven to zero by the pitch equation
+    # and a channel whose part is below the share in an equation is not bounded by it
+    assert NOISE_BOUND_SHARE * observed[2] <= predicted[BETA][2]
+
+
+def test_the_kept_share_is_one_less_the_leverage_and_sums_to_the_residual_dof():
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(120, 7))
+    kept = kept_share(a, a.T @ a)
+    hat = a @ np.linalg.solve(a.T @ a, a.T)
+    np.testing.assert_allclose(kept, 1.0 - np.diag(hat), atol=1e-12)
+    assert kept.sum() == pytest.approx(120 - 7)
+
+
+def test_strong_winds_with_the_full_aerodynamics_leave_the_lift_curve_slope_unbiased():
+    # 10x the sensor's alpha noise from the least squares alone made the errors-in-variables
+    # correction steepen the slope by 7 % (median of 40 windows, 2026-12-25)
+    flight, simulator = simulate_world(SimulationConfig(
+        wind='strong', seed=9611, duration=8 * 1.5 + 0.03, sensors='realistic',
+        vehicle=nominal_vehicle('full')))
+    q = IDENTIFIABLE_NAMES.index('a12+a21')
+    errors, ratios = [], []
+    for est in identify_flight(flight, algorithm='equation_error', seed=1):
+        span = slice(50 * est.index, 50 * est.index + 50)
+        truth = local_truth(simulator.vehicle, flight.time[span], flight.true_states[span],
+                            flight.inputs[span])[q]
+        errors.append(est.identifiable[q] / truth - 1.0)
+        ratios.append(est.info['noise']['angle_of_attack'][0] / AIR_DATA_NOISE_STD[3])
+    assert abs(np.median(errors)) < 0.03, errors
+    assert np.median(ratios) < 4.0, ratios
