@@ -61,10 +61,12 @@ def test_an_equation_the_imu_alone_over_explains_bounds_nothing():
 def test_the_kept_share_is_one_less_the_leverage_and_sums_to_the_residual_dof():
     rng = np.random.default_rng(3)
     a = rng.normal(size=(120, 7))
-    kept = kept_share(a, a.T @ a)
+    kept = kept_share(a, np.zeros(7))
     hat = a @ np.linalg.solve(a.T @ a, a.T)
     np.testing.assert_allclose(kept, 1.0 - np.diag(hat), atol=1e-12)
     assert kept.sum() == pytest.approx(120 - 7)
+    # a prior takes part of the fit: less of the noise is taken
+    assert np.all(kept_share(a, np.full(7, 50.0)) > kept)
 
 
 def test_strong_winds_with_the_full_aerodynamics_leave_the_lift_curve_slope_unbiased():

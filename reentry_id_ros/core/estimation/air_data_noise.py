@@ -17,12 +17,15 @@ from .uncertainty import scaled_inverse
 NOISE_BOUND_SHARE = 0.1
 
 
-def kept_share(a_weighted, information):
+def kept_share(a_weighted, prior):
     """Return 1 - h_ii (m,): the share of each row's noise left in the residuals by the fit.
 
-    h_ii the leverage of row i, the hat matrix A_w M^-1 A_w^T's diagonal: the fit of p
-    unknowns takes p rows' worth of the noise (the degrees of freedom of RSS / (n - p)).
+    h_ii the leverage of row i, the diagonal of A_w (A_w^T A_w + diag(prior))^-1 A_w^T, in
+    [0, 1): the fit of p unknowns takes p rows' worth of the noise (the degrees of freedom of
+    RSS / (n - p)).  Without the errors-in-variables correction, which can leave the
+    information nearly singular (leverages above 1, overflowing predictions: measured).
     """
+    information = a_weighted.T @ a_weighted + np.diag(prior)
     leverage = np.einsum('ij,ij->i', a_weighted @ scaled_inverse(information), a_weighted)
     return np.clip(1.0 - leverage, 0.0, 1.0)
 
@@ -81,8 +84,10 @@ def residual_noise(observed, predicted, sigma, rows):
     # not hold its noise model: it bounds nothing
     holds = observed >= others
     for i, key in enumerate(keys):
-        enters = holds & (basis[:, i] * scales[i] >= NOISE_BOUND_SHARE * observed)
+        part = basis[:, i] * scales[i]
+        enters = holds & (basis[:, i] > 0) & (part >= NOISE_BOUND_SHARE * observed)
         bounds = (upper - others)[enters] / basis[enters, i]
-        scale = min(scales[i], float(np.min(bounds))) if np.any(enters) else scales[i]
+        enters = np.any(enters) and np.all(np.isfinite(bounds))
+        scale = min(scales[i], float(np.min(bounds))) if enters else scales[i]
         out[key[0]] = sigma[key] * np.sqrt(scale)
     return out

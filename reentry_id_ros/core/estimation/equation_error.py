@@ -266,12 +266,13 @@ def _sensitivities(window, theta, weights):
     return out
 
 
-def _gradients(window, changes, sigma, a_weighted, kept):
+def _gradients(window, changes, sigma, a_weighted, kept=None):
     """Return (g (N, 6, p), {channel: predicted residual sum of squares per equation (6,)}).
 
     g[i, e] = A_e^T dv_e/d(noise i) sigma_i for every noise source i (channel, sample).
     ``kept`` (m,): the share of each row's noise the fit leaves in its residual, 1 - h_ii
-    (:func:`~.air_data_noise.kept_share`).
+    (:func:`~.air_data_noise.kept_share`); None: all of it (the first-order propagation the
+    variance factor compares with, which needs no degrees of freedom to stay finite).
     """
     gradients = []
     predicted = {}
@@ -286,7 +287,8 @@ def _gradients(window, changes, sigma, a_weighted, kept):
             g = np.zeros((len(range(parity, window.n, 2)) * n_equations, p))
             g[cells] = np.add.reduceat((a_weighted[rows] * delta[rows, None])[order], starts)
             gradients.append(g.reshape(-1, n_equations, p))
-            np.add.at(per_equation, window.eq[rows], delta[rows] ** 2 * kept[rows])
+            share = 1.0 if kept is None else kept[rows]
+            np.add.at(per_equation, window.eq[rows], delta[rows] ** 2 * share)
         predicted[key] = per_equation
     return np.concatenate(gradients), predicted
 
@@ -455,7 +457,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
             break
         changes = _sensitivities(window, theta, weights)
         aw = a * weights[:, None]
-        _, predicted = _gradients(window, changes, sigmas(), aw, kept_share(aw, information))
+        _, predicted = _gradients(window, changes, sigmas(), aw, kept_share(aw, window.prior))
         observed = np.bincount(window.eq, residual ** 2, minlength=len(EQUATIONS))
         updated = air_noise(stated, high_frequency,
                             residual_noise(observed, predicted, sigmas(), rows))
@@ -556,7 +558,7 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
     """Covariance, adequacy and the result (module docstring, "Covariance")."""
     aw = a * weights[:, None]
     changes = _sensitivities(window, theta, weights)
-    gradients, predicted = _gradients(window, changes, sigmas(), aw, kept_share(aw, information))
+    gradients, predicted = _gradients(window, changes, sigmas(), aw)
     observed = np.array([np.sum(residual[window.eq == e] ** 2) for e in range(len(EQUATIONS))])
     expected = sum(predicted.values(), np.zeros(len(EQUATIONS)))
     factor = np.sqrt(np.maximum(1.0, observed / np.maximum(expected, 1e-300)))
@@ -579,6 +581,8 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
         covariance = covariance + np.outer(effect, effect)
         factors[label] = effect
     covariance = 0.5 * (covariance + covariance.T)
+    if not (np.all(np.isfinite(covariance)) and np.all(np.isfinite(theta))):
+        raise ValueError('equation error: the estimate or its covariance is not finite')
     q = slice(0, N_IDENTIFIABLE)
     budget = ErrorBudget(noise[q, q], (noise * (np.outer(scale, scale) - 1.0))[q, q],
                          {label: f[q] for label, f in factors.items()})
