@@ -140,5 +140,5 @@ def test_every_run_exits_cleanly_within_its_deadline(busy_cores, tmp_path):
     print('\n'.join(f'{ending:>8} {name:>10}: exits after ' + ', '.join(
         '?' if t is None else f'{t:.2f}' for t in ts) + ' s'
         for (ending, name), ts in sorted(summary.items())))
-    assert len(runs) >= 30
+    assert len(runs) == 3 * len(ENDINGS)        # every node of every group was watched
     assert not failures, '\n'.join(failures)
