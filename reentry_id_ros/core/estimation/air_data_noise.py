@@ -64,13 +64,13 @@ def residual_noise(observed, predicted, sigma, rows):
     other channel at its sigma; model error counts as noise here (an upper bound).  A white
     noise makes its part in every equation it enters, so no equation may hold less than that:
     each scale is held to the tightest equation's bound, over the equations where the channel's
-    part is at least :data:`NOISE_BOUND_SHARE` and the sum of squares at least the other
-    channels' but alpha's and beta's (the IMU's): that sum at the upper end of its sampling
-    spread (two standard errors of a sum of ``rows`` squares) less the IMU's part, over this
-    channel's (the other air channel's part may be nil: not taken off).  Measured: structure
-    error in the drag equation made the least-squares alpha noise 10x the sensor's in strong
-    winds with the full aerodynamics, while lift and pitch allowed 1.7x; the errors-in-variables
-    correction at 10x made the lift-curve slope 7 % too steep.
+    part is at least :data:`NOISE_BOUND_SHARE` and the sum of squares at least the parts of the
+    channels other than alpha and beta (the IMU's, V_a's, the altitude's): that sum at the upper
+    end of its sampling spread (two standard errors of a sum of ``rows`` squares) less those
+    parts, over this channel's (the other angle's part may be nil: not taken off).  Measured:
+    structure error in the drag equation made the least-squares alpha noise 10x the sensor's in
+    strong winds with the full aerodynamics, while lift and pitch allowed 1.7x; the
+    errors-in-variables correction at 10x made the lift-curve slope 7 % too steep.
     """
     keys = [(3, None), (4, None)]
     others = sum((v for k, v in predicted.items() if k not in keys), np.zeros(len(observed)))
@@ -80,8 +80,8 @@ def residual_noise(observed, predicted, sigma, rows):
     scales, _ = nnls(basis, np.maximum(observed - others, 0.0))
     upper = observed * (1.0 + 2.0 * np.sqrt(2.0 / np.maximum(rows, 1)))
     out = {}
-    # an equation whose sum of squares is below what the IMU's noise alone makes there does
-    # not hold its noise model: it bounds nothing
+    # an equation whose sum of squares is below what the other channels' noise alone makes
+    # there does not hold its noise model: it bounds nothing
     holds = observed >= others
     for i, key in enumerate(keys):
         part = basis[:, i] * scales[i]
