@@ -87,7 +87,6 @@ def residual_noise(observed, predicted, sigma, rows):
         part = basis[:, i] * scales[i]
         enters = holds & (basis[:, i] > 0) & (part >= NOISE_BOUND_SHARE * observed)
         bounds = (upper - others)[enters] / basis[enters, i]
-        enters = np.any(enters) and np.all(np.isfinite(bounds))
-        scale = min(scales[i], float(np.min(bounds))) if enters else scales[i]
+        scale = min(scales[i], float(np.min(bounds))) if bounds.size else scales[i]
         out[key[0]] = sigma[key] * np.sqrt(scale)
     return out
