@@ -200,6 +200,31 @@ def test_the_fusion_follows_the_models_trend_and_detects_a_change_of_the_vehicle
     assert fusion.windows == 0 and fusion.estimate is None and fusion.changes == 1
 
 
+def test_trend_factors_that_move_every_quantity_are_learned_and_never_grow_less_certain():
+    # two build-up terms, each moving all six quantities, windows 100x narrower than a
+    # window's trend move: every quantity's innovation informs each factor.  Each summed with
+    # its own scalar gain, the factors' variance grew 25x per update, the factors reached
+    # 1e12 and the change at window 10 went undetected (measured before 2026-12-25's fix)
+    rng = np.random.default_rng(3)
+    quantities, terms, sigma = 6, 2, 0.01
+    fusion = WindowFusion(quantities, np.zeros(quantities), trends=terms)
+    weights = rng.uniform(0.5, 1.5, (terms, quantities))
+    level = np.cumsum(rng.normal(0.0, 0.2, (20, terms)), axis=0)
+    for w in range(20):
+        truth = 0.8 * level[w] @ weights + (np.eye(quantities)[1] * 0.5 if w >= 10 else 0.0)
+        drift = None if w == 0 else (level[w] - level[w - 1])[:, None] * weights
+        predicted = (None if w == 0 else np.diag(fusion.covariance)[quantities:]
+                     + fusion.trend_walk_std ** 2)
+        state = fusion.update(truth + rng.normal(0.0, sigma, quantities),
+                              np.diag(np.full(quantities, sigma ** 2)), None, drift)
+        if predicted is not None:
+            assert np.all(np.diag(fusion.covariance)[quantities:] <= predicted), w
+        assert state.changes == (1 if w >= 10 else 0), w
+    factors, sd = fusion.state[quantities:], np.sqrt(np.diag(fusion.covariance)[quantities:])
+    assert np.all(np.abs(factors - 0.8) <= 3.0 * sd) and np.all(sd < 0.2), (factors, sd)
+    assert np.all(np.abs(state.estimate - truth) <= 3.0 * state.standard_errors)
+
+
 def test_common_errors_are_not_averaged_away_and_the_structure_part_is_the_latest():
     fusion = WindowFusion(1, np.zeros(1))
     budget = ErrorBudget(np.array([[1.0]]), np.array([[0.5]]), {'bias': np.ones(1)})

@@ -35,8 +35,14 @@ a-priori entry whose regressor changes from window to window) partly cancels, as
 the fused estimate.
 
 **The gain.**  K is the per-quantity gain: quantity i moves by Cov(its error, nu_i) / S_ii
-times its own innovation nu_i, the trend factors by theirs with each quantity's innovation, and
-the covariance is the update above for this K (the Joseph form: exact for any gain).  The
+times its own innovation nu_i, and the covariance is the update above for this K (the Joseph
+form: exact for any gain).  The trend factors take the optimal rows C_b S^-1 (C_b their
+errors' covariance with nu): their block of the updated covariance depends on their own rows
+only, so these rows minimise it whatever the quantities' rows are, and it never grows.  With
+each quantity's innovation weighed by its own S_ii instead, a term that moves all 14
+quantities was corrected 14 times over by correlated innovations: with windows narrower than
+the trend's moves the factors' variances grew 100x per window, and the damaged elevon's
+C_l,delta_a, halved, was 1.2 sigma from a prediction that spread (docs/robustness.md).  The
 optimal K = C S^-1 also moves each quantity by the other quantities' innovations, through the
 windows' correlations; those are the least reliable part of a window's covariance (the
 a-priori model's linearised moves, the reconstruction, the model-structure errors), and the
@@ -309,10 +315,11 @@ class WindowFusion:
             count, squares = self._innovations
             self._innovations = (count + 1, squares + z_scores ** 2)
         # the per-quantity gain (module docstring, "The gain"): each quantity's own innovation
-        # only, K[:, i] = Cov(state error, innovation i) / S_ii
+        # only, K[:, i] = Cov(state error, innovation i) / S_ii; the trend factors' rows are
+        # the optimal C_b S^-1
         cross = predicted[:, :p] - before.T @ apart
         gain = np.zeros((size, p))
-        gain[p:] = cross[p:] / np.diag(spread)[None, :]
+        gain[p:] = np.linalg.solve(spread, cross[p:].T).T
         gain[:p] = np.diag(np.diag(cross[:p]) / np.diag(spread))
         keep = np.eye(size)
         keep[:, :p] -= gain
