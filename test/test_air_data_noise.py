@@ -6,10 +6,10 @@ from reentry_id_ros.core.estimation.air_data_noise import (kept_share, NOISE_BOU
                                                            residual_noise)
 from reentry_id_ros.core.estimation.identification import identify_flight
 from reentry_id_ros.core.model.parameters import IDENTIFIABLE_NAMES
-from reentry_id_ros.core.model.sensors import AIR_DATA_NOISE_STD
+from reentry_id_ros.core.model.sensors import AIR_DATA_NOISE_STD, IMU_NOISE_STD, SensorModel
 from reentry_id_ros.core.simulation.flight import SimulationConfig, simulate_world
 from reentry_id_ros.core.simulation.truth import local_truth
-from reentry_id_ros.experiment.robustness import nominal_vehicle
+from reentry_id_ros.experiment.robustness import nominal_vehicle, trimmable_random_vehicle
 
 ALPHA, BETA = (3, None), (4, None)
 ROWS = np.full(6, 50)
@@ -85,3 +85,29 @@ def test_strong_winds_with_the_full_aerodynamics_leave_the_lift_curve_slope_unbi
         ratios.append(est.info['noise']['angle_of_attack'][0] / AIR_DATA_NOISE_STD[3])
     assert abs(np.median(errors)) < 0.03, errors
     assert np.median(ratios) < 4.0, ratios
+
+
+def test_untold_airspeed_and_altitude_noise_is_measured_and_leaves_lift_unbiased():
+    # 5 ft/s of airspeed and 50 ft of altitude noise, nothing stated: through Mach (which barely
+    # moves in a window) and q_bar they left every calm-air window's lift constant and Mach
+    # slope 1.7 sigma off the same way, each alone (2026-12-25), and the altitude's noise was
+    # taken as 0 (no spec) or as stated, whatever the data showed
+    noise = AIR_DATA_NOISE_STD.copy()
+    noise[[0, 9]] *= 5.0
+    flight, simulator = simulate_world(SimulationConfig(
+        wind='none', seed=6601, duration=8 * 1.5 + 0.03,
+        sensors=SensorModel('untold', noise, IMU_NOISE_STD),
+        vehicle=trimmable_random_vehicle(6601, 0.15)))
+    q = [IDENTIFIABLE_NAMES.index(n) for n in ('a11', 'a13+a22')]
+    z, used = [], []
+    for est in identify_flight(flight, algorithm='equation_error', seed=1):
+        span = slice(50 * est.index, 50 * est.index + 50)
+        truth = local_truth(simulator.vehicle, flight.time[span], flight.true_states[span],
+                            flight.inputs[span])
+        z.append((est.identifiable - truth)[q] / np.sqrt(np.diag(est.identifiable_covariance))[q])
+        used.append([est.info['noise'][c] for c in ('airspeed', 'altitude')])
+    assert np.all(np.abs(np.mean(z, axis=0)) < 0.6), np.mean(z, axis=0)
+    assert all(source_v == source_h == 'data' for (_, source_v), (_, source_h) in used)
+    # a 1.5 s window's estimate of the noise spreads by about 15 % (10th percentile 0.82)
+    ratios = np.array([[v, h] for (v, _), (h, _) in used]) / noise[[0, 9]]
+    assert np.all(np.median(ratios, axis=0) > 0.9) and np.all(ratios > 0.6), ratios

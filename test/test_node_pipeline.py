@@ -138,7 +138,8 @@ def test_the_fusion_starts_over_on_the_reset_service_and_the_status_says_what_wa
     # the fused estimate after the reset is that window's own
     np.testing.assert_array_equal(m.read_parameters(fused[-1])[0],
                                   m.read_parameters(estimates[-1])[0])
-    assert fields['noise_source'].count(':') == 3 and float(fields['noise_angle_of_attack']) > 0
+    assert fields['noise_source'].count(':') == 4 and float(fields['noise_angle_of_attack']) > 0
+    assert float(fields['noise_altitude']) > 0
     assert 'air data from realistic' in fields['sensors']
     assert fields['adequate'] in ('True', 'False') and 'air_data_delay' in fields
 

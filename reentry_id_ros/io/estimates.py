@@ -7,9 +7,10 @@ sums' from the information matrix of the sum) and, where the truth is known,
 determine (its standard error is inf: a12, a13, a21, a22, which only their sums determine; their
 values are the a-priori split, not an estimate, so they have no relative error).
 
-For the methods that use the IMU (equation_error, pipeline), what the window's identification
-assumed and found (:data:`ADEQUACY_COLUMNS`, empty for the other methods): the air-data noise
-used per channel (``noise_<channel>``, in the channel's unit: ft/s, rad) and where it came from
+For the methods that use the IMU (equation_error, pipeline, fem), what the window's
+identification assumed and found (:data:`ADEQUACY_COLUMNS`, empty for the other methods): the
+air-data noise used per channel (``noise_<channel>``, in the channel's unit: ft/s, rad, ft;
+empty for a channel the method does not model, fem's altitude) and where it came from
 (``noise_source``: ``stated`` by the sensor spec, or ``data`` where the data show more or
 nothing was stated), the air data's lag behind the IMU in samples, the largest residual
 variance factor and the smallest whiteness p-value over the six equations, ``adequate`` and
@@ -28,7 +29,7 @@ _SPLIT = np.array([n in SPLIT_PARAMETERS for n in ESTIMATED_NAMES])
 
 
 #: Air-data channels whose noise the CSV reports.
-NOISE_CHANNELS = ('airspeed', 'angle_of_attack', 'sideslip_angle')
+NOISE_CHANNELS = ('airspeed', 'angle_of_attack', 'sideslip_angle', 'altitude')
 #: What an identification from the IMU assumed and found (module docstring).
 ADEQUACY_COLUMNS = ([f'noise_{c}' for c in NOISE_CHANNELS]
                     + ['noise_source', 'air_data_delay', 'variance_factor_max',
@@ -51,8 +52,9 @@ def adequacy_values(info):
     if 'noise' not in info:
         return dict.fromkeys(ADEQUACY_COLUMNS, '')
     noise = info['noise']
-    out = {f'noise_{c}': repr(float(noise[c][0])) for c in NOISE_CHANNELS}
-    out['noise_source'] = ' '.join(f'{c}:{noise[c][1]}' for c in NOISE_CHANNELS)
+    out = {f'noise_{c}': repr(float(noise[c][0])) if c in noise else ''
+           for c in NOISE_CHANNELS}
+    out['noise_source'] = ' '.join(f'{c}:{noise[c][1]}' for c in NOISE_CHANNELS if c in noise)
     out.update(air_data_delay=info.get('air_data_delay', ''),
                variance_factor_max=repr(float(np.max(info['variance_factor']))),
                whiteness_p_min=repr(float(np.min(info['whiteness_p']))),

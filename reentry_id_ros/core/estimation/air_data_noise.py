@@ -44,7 +44,7 @@ def air_noise(stated, high_frequency, residual):
         share = max(1.0, high_frequency[3] / alpha_data) if alpha_data > 0 else np.inf
     data = {3: alpha_data,
             4: min(high_frequency[4], max(residual.get(4, 0.0), high_frequency[4] / share)),
-            0: high_frequency[0]}
+            0: high_frequency[0], 9: high_frequency[9]}
     out = {}
     for channel, value in data.items():
         value = float(value) if np.isfinite(value) else float(stated[channel])

@@ -19,9 +19,13 @@ window, linear in the 60 entries of K.  The unknowns:
   lift-curve slope with it: docs/robustness.md), so it widens a11, a31, a41 as much as it can
   move them, instead of biasing them.
 
-Alpha and beta are the flight-path reconstruction of :mod:`.reconstruction` (consistent with the
-IMU; in calm air much less noisy than measured).  Rows are weighted by the IMU's noise, then by
-each equation's own residual RMS (a second pass).
+V_a, alpha and beta are the flight-path reconstruction of :mod:`.reconstruction` where the
+kinematics explain them (consistent with the IMU; in calm air much less noisy than measured).
+V_a's noise reaches the Mach regressor, which barely moves in a window: measured, untold
+airspeed noise of 5 ft/s left every calm-air window's lift constant and Mach slope 1.7 sigma
+off the same way and the fused ones 3-7 sigma (the capped correction removes only part of an
+attenuation that large); reconstructed, 0.0 sigma, and within 1.6 sigma fused.  Rows are
+weighted by the IMU's noise, then by each equation's own residual RMS (a second pass).
 
 **Noise.**  The air data's noise is taken as the larger of what was stated and what the data
 show: for alpha the smaller of two upper bounds, the high-frequency content of the channel after
@@ -31,7 +35,10 @@ degrees of freedom taken out (model error counts too; each equation bounds it, t
 decides: :mod:`.air_data_noise`); beta likewise, with the high-frequency bound divided by
 alpha's turbulence share (the Dryden lateral and vertical intensities are equal above 2,000 ft,
 MIL-F-8785C); V_a by its high-frequency bound (its noise is ft/s, turbulence's part in it is
-not alpha's share: divided by it, V_a's noise was a third of the sensor's in normal winds).
+not alpha's share: divided by it, V_a's noise was a third of the sensor's in normal winds); the
+altitude by its own (inertial, smooth over 0.2 s: its high frequencies are noise; 50 ft of
+untold altitude noise, through the density of q_bar, made the same 1.7 sigma as 5 ft/s of
+airspeed noise until it was measured).
 :attr:`EquationErrorResult.noise` says which.
 
 **Errors in variables.**  The regressors' noise biases least squares toward zero; the corrected
@@ -82,15 +89,9 @@ IDENTIFIABLE_ENTRIES = [PARAMETER_SLOTS[j][0] * N_FEATURES + PARAMETER_SLOTS[j][
                         for j in IDENTIFIABLE_COLUMNS]
 #: The free constants of the side-force and moment equations.
 CONSTANT_ENTRIES = [row * N_FEATURES + F1 for row in (CY, C_ROLL, CN)]
-#: Air-data channels whose noise is measured from the data: V_a, alpha, beta.
-AIR_CHANNELS = (0, 3, 4)
-#: Channels whose noise the errors-in-variables correction removes: alpha and beta.  V_a's noise
-#: reaches the Mach regressor, whose variance in a window is about its noise's (Mach barely
-#: moves): there a moment correction only destabilises the constant-Mach split, which the
-#: a-priori Mach slopes decide anyway.
-CORRECTED_CHANNELS = (3, 4)
-#: Air-data channels whose white noise reaches the equations (V_a, alpha, beta, h).
-NOISY_STATES = (0, 3, 4, 9)
+#: Air-data channels whose white noise reaches the equations, is measured from the data and
+#: whose errors in variables are corrected: V_a, alpha, beta, h.
+AIR_CHANNELS = (0, 3, 4, 9)
 #: Relative 1-sigma of the noise level itself, over which the errors-in-variables correction is
 #: spread into the covariance.
 NOISE_LEVEL_UNCERTAINTY = 0.2
@@ -232,7 +233,7 @@ def _noise_channels(window, sensors):
     channel with the gyro's.
     """
     tied = bool(np.array_equal(window.states[:, 6:9], window.imu[:, 3:6]))
-    channels = [(c, None) for c in NOISY_STATES]
+    channels = [(c, None) for c in AIR_CHANNELS]
     channels += [(6 + c - 3 if tied and c >= 3 else None, c) for c in range(N_IMU_CHANNELS)]
     return channels
 
@@ -300,7 +301,7 @@ def _errors_in_variables(window, theta, weights, unknown, channels=None):
     window mean), both parities: the expectation over independent per-sample errors.
     """
     out = {}
-    for channel in CORRECTED_CHANNELS if channels is None else channels:
+    for channel in AIR_CHANNELS if channels is None else channels:
         scale = window.reconstruction.error_scale(channel)
         scale = np.ones(window.n) if scale is None else scale
         xx = np.zeros((len(unknown), len(unknown)))
@@ -519,10 +520,9 @@ def _lag_effects(measured, dt, sensors, a_priori, lags, theta, estimate, imu_noi
 def _systematic_effects(window, theta, a, weights, eiv, air):
     """Return (effects {label: (p,)}, bias effects {name: (14,)}): systematic 1-sigma moves.
 
-    The errors-in-variables correction over the noise level's own +/-20 %; V_a's noise, which
-    attenuates the Mach slopes uncorrected (:data:`CORRECTED_CHANNELS`), at the size of its
-    correction; the capped correction against the (nearly) full one; the moves to the air data's
-    other plausible lags (:func:`_lag_effects`); each considered bias.
+    The errors-in-variables correction over the noise level's own +/-20 %; the capped
+    correction against the (nearly) full one; the moves to the air data's other plausible lags
+    (:func:`_lag_effects`); each considered bias.
     """
     known = len(window.unknown)
     y, _ = window.columns(theta)
@@ -537,10 +537,7 @@ def _systematic_effects(window, theta, a, weights, eiv, air):
                                 for c in AIR_CHANNELS})
     variances = {c: air[c][1] ** 2 for c in AIR_CHANNELS}
     base = solve(variances)
-    airspeed = _errors_in_variables(window, theta, weights, window.unknown, channels=(0,))
     effects = {'noise_level': spread / 2.0,
-               'airspeed_noise': solve({**variances, 0: air[0][0] ** 2},
-                                       corrections={**eiv, **airspeed}) - base,
                'correction_cap': solve(variances, cap=CORRECTION_BAND) - base}
     effects.update(window.lag_effects)
     bias_effects = {}
@@ -593,7 +590,7 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
             if factor[e] > INADEQUATE_FACTOR and p_values[e] < WHITENESS_LEVEL]
     reason = ('residuals larger than the sensors explain and coloured: ' + ', '.join(poor)
               if poor else '')
-    names = {0: 'airspeed', 3: 'angle_of_attack', 4: 'sideslip_angle'}
+    names = {0: 'airspeed', 3: 'angle_of_attack', 4: 'sideslip_angle', 9: 'altitude'}
     identifiable = theta[:N_IDENTIFIABLE]
     return EquationErrorResult(
         identifiable, covariance[q, q], noise[q, q], budget, rms, factor, p_values,

@@ -17,8 +17,9 @@ see).  What the kinematics do not explain is the wind's effect plus the air data
 * :func:`high_frequency_noise`: the noise of each channel from what is left after the
   kinematic prediction and a local quadratic smoothing (SIDPAC ``smoo``'s purpose): an upper
   bound, since the turbulence's own high frequencies count too (equal to the noise in calm air,
-  3x it for the realistic sensors in normal winds, ~30x in strong winds: docs/robustness.md).
-* :class:`Reconstruction`: alpha and beta as the smoothed estimate of a local-level model,
+  3x it for the realistic sensors in normal winds, ~30x in strong winds: docs/robustness.md);
+  the altitude, inertial and smooth, by the smoothing alone (its high frequencies are noise).
+* :class:`Reconstruction`: V_a, alpha and beta as the smoothed estimate of a local-level model,
   s_{k+1} = s_k + (kinematic change) + w_k, y_k = s_k + v_k, with Q / R by maximum likelihood
   (R concentrated out): in calm air the smoothed alpha carries the IMU's precision, in
   turbulence (Q large) it follows the measurements.  The smoother is linear in the data
@@ -34,9 +35,9 @@ from scipy.signal import savgol_coeffs, savgol_filter
 from ..model.vehicle import G0
 from ..numerics.codegen import njit
 
-#: Channels reconstructed (alpha, beta) and those whose noise is measured (V_a, alpha, beta).
-RECONSTRUCTED = (3, 4)
-MEASURED = (0, 3, 4)
+#: Channels reconstructed (V_a, alpha, beta) and those whose noise is measured (and h).
+RECONSTRUCTED = (0, 3, 4)
+MEASURED = (0, 3, 4, 9)
 #: Column of :func:`kinematic_rates` of each state channel.
 RATE_COLUMN = {0: 0, 3: 1, 4: 2}
 #: Ratios Q / R searched by maximum likelihood.
@@ -84,7 +85,7 @@ def kinematic_steps(states, imu, dt, channel):
 def high_frequency_noise(states, imu, dt):
     """Return the air data's noise sigma (10,) where measured (:data:`MEASURED`), else NaN.
 
-    The channel less its kinematic integral, less a local quadratic over
+    The channel less its kinematic integral (none for the altitude), less a local quadratic over
     :data:`SMOOTHING_SAMPLES`; the residual's RMS over the white-noise gain of that smoother.
     """
     states = np.asarray(states, dtype=float)
@@ -96,8 +97,9 @@ def high_frequency_noise(states, imu, dt):
     gain = 1.0 - 2.0 * coefficients[width // 2] + np.sum(coefficients ** 2)
     half = width // 2
     for channel in MEASURED:
-        d = states[:, channel] - np.concatenate(
-            [[0.0], np.cumsum(kinematic_steps(states, imu, dt, channel))])
+        d = states[:, channel].copy()
+        if channel in RATE_COLUMN:      # the altitude, inertial, is smooth without kinematics
+            d -= np.concatenate([[0.0], np.cumsum(kinematic_steps(states, imu, dt, channel))])
         residual = d - savgol_filter(d, width, 2, mode='interp')
         out[channel] = np.sqrt(np.mean(residual[half:-half] ** 2) / gain)
     return out
