@@ -4,7 +4,7 @@ import csv
 import numpy as np
 
 from reentry_id_ros.commands import cli
-from test_calibration import calibrated, calibration
+from test_calibration import calibrated, calibration, rescaled
 from reentry_id_ros.experiment.accuracy_cases import controlled, METHODS
 from reentry_id_ros.core.estimation.equation_error import equation_error
 from reentry_id_ros.core.model.parameters import IDENTIFIABLE_NAMES, to_identifiable
@@ -56,8 +56,9 @@ def test_equation_error_is_calibrated_on_a_fixed_set_of_strong_wind_windows():
     errors = np.array([r.identifiable - truth for r in windows])
     covariances = np.array([r.covariance for r in windows])
     assert calibrated(errors, covariances), calibration(errors, covariances)
-    assert not calibrated(errors, 2.0 * covariances)
-    assert not calibrated(errors, 0.5 * covariances)
+    # the checks' power where the estimate sits (test_calibration)
+    for ratio in (1.41, 0.5):
+        assert not calibrated(errors, rescaled((errors, covariances), ratio)), ratio
 
 
 def test_study_runs_end_to_end_serially_and_regenerates_its_report(tmp_path, capsys):

@@ -111,3 +111,23 @@ def test_untold_airspeed_and_altitude_noise_is_measured_and_leaves_lift_unbiased
     # a 1.5 s window's estimate of the noise spreads by about 15 % (10th percentile 0.82)
     ratios = np.array([[v, h] for (v, _), (h, _) in used]) / noise[[0, 9]]
     assert np.all(np.median(ratios, axis=0) > 0.9) and np.all(ratios > 0.6), ratios
+
+
+def test_the_databases_higher_orders_leave_the_drag_and_pitch_slopes_unbiased_in_strong_winds():
+    # alpha^3 and alpha^4 of the Keshmiri drag and pitching moment read as slope in windows whose
+    # alpha swings by degrees: a32 / a42 sat +0.7 / -0.7 sigma off on average (80 windows,
+    # 2026-12-25), with 14 of 80 beyond 2 sigma; the remainder as a regressor takes them to 0
+    q = [IDENTIFIABLE_NAMES.index(n) for n in ('a32', 'a42')]
+    z = []
+    for seed in (17000, 17001):
+        flight, simulator = simulate_world(SimulationConfig(
+            wind='strong', seed=seed, duration=10 * 1.5 + 0.03, sensors='realistic',
+            vehicle=nominal_vehicle('full')))
+        for est in identify_flight(flight, algorithm='equation_error', seed=1):
+            span = slice(50 * est.index, 50 * est.index + 50)
+            truth = local_truth(simulator.vehicle, flight.time[span], flight.true_states[span],
+                                flight.inputs[span])
+            z.append((est.identifiable - truth)[q]
+                     / np.sqrt(np.diag(est.identifiable_covariance))[q])
+    z = np.array(z)
+    assert np.all(np.abs(z.mean(axis=0)) < 0.35) and np.mean(np.abs(z) > 2.0) < 0.1, z

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 from reentry_id_ros.commands import cli
+from reentry_id_ros.core.estimation.a_priori import AprioriModel
 from reentry_id_ros.core.estimation.fusion import CHANGE_SIGMA, ErrorBudget, WindowFusion
 from reentry_id_ros.core.estimation.identification import identify_flight
 from reentry_id_ros.core.estimation.sensor_knowledge import FlightSensors, sensor_knowledge
+from reentry_id_ros.core.model.aerodynamics import coefficient_matrix, full_coefficients
 from reentry_id_ros.core.model.sensors import sensor_model, SensorModel
 from reentry_id_ros.core.model.vehicle_spec import load_vehicle, random_vehicle
 from reentry_id_ros.core.simulation.flight import SimulationConfig, simulate_world
@@ -330,3 +332,25 @@ def test_a_lost_flight_is_scored_up_to_its_last_finite_sample_and_untrimmable_dr
     assert len(tried) == 2 and drawn == tried[1] and drawn != tried[0]
     monkeypatch.setattr(robustness, 'ActualVehicle', real)
     assert robustness.trimmable_random_vehicle(7) == robustness.trimmable_random_vehicle(7)
+
+
+def test_the_a_priori_remainder_is_the_databases_orders_beyond_the_windows_model():
+    model = AprioriModel()
+    centre = np.array([1.0, 6.0, 15.0, 1.0, 0.5, -0.5, 0.0, 0.0, 0.0, 0.0])
+    _, fixed = model.expansion(centre)
+    matrix = coefficient_matrix(model.expansion(centre)[0], fixed)
+    terms, curvature = model.curvature(centre)
+    features = np.repeat(centre[None], 5, axis=0)
+    features[:, 1] += np.array([-3.0, -1.0, 0.0, 1.0, 3.0])      # alpha swings, deg
+    remainder = model.remainder(features, centre, matrix, terms, curvature)
+    full = np.empty(6)
+    full_coefficients(features[4], full)
+    second = sum(v * (features[4, i] - centre[i]) * (features[4, j] - centre[j])
+                 for (r, i, j), v in zip(terms, curvature) if r == 1)
+    assert remainder[4, 1] == pytest.approx(full[1] - matrix[1] @ features[4] - second)
+    np.testing.assert_allclose(remainder[2], 0.0, atol=1e-12)   # at the centre, none
+    # third order: odd in the swing, and 9x as large for 3x the swing beyond the quadratic
+    assert remainder[4, 1] * remainder[0, 1] < 0
+    assert abs(remainder[4, 1]) > 5.0 * abs(remainder[3, 1]) > 0
+    np.testing.assert_array_equal(AprioriModel('reduced').remainder(
+        features, centre, matrix, terms, curvature), 0.0)

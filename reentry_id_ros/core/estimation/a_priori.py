@@ -147,6 +147,28 @@ class AprioriModel:
                     values.append(second[row])
         return np.array(terms, dtype=np.int64).reshape(-1, 3), np.array(values)
 
+    def remainder(self, features, centre, matrix, terms, curvature):
+        """Return what the database has beyond the window's model (n, 6), per sample.
+
+        ``features`` (n, 10) of the window's samples; ``matrix`` (6, 10) the tangent K at
+        ``centre`` (:meth:`expansion`), ``terms`` and ``curvature`` its second-order terms
+        (:meth:`curvature`): the database's coefficients less K f and those terms, i.e. its
+        third and higher orders (the Keshmiri fit's alpha^3 and alpha^4 of drag and pitching
+        moment), which a window whose alpha swings by degrees sees as a slope the tangent does
+        not have.  Zeros for the reduced database.
+        """
+        features = np.asarray(features, dtype=float)
+        out = np.zeros((len(features), N_COEFFICIENTS))
+        if self.database == 'reduced':
+            return out
+        centred = features - np.asarray(centre, dtype=float)
+        for k, f in enumerate(features):
+            full_coefficients(f, out[k])
+        out -= features @ np.asarray(matrix, dtype=float).T
+        for (row, i, j), value in zip(terms, curvature):
+            out[:, row] -= value * centred[:, i] * centred[:, j]
+        return out
+
 
 #: The identifier's a-priori model unless told otherwise.
 DEFAULT_APRIORI = AprioriModel()

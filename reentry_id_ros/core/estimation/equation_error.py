@@ -12,6 +12,12 @@ window, linear in the 60 entries of K.  The unknowns:
   database has at exactly zero (the symmetric airframe's cross terms) stay zero;
 * a constant per moment and side-force equation (C_Y, C_l, C_n at zero features), free: what
   stays of a constant offset does not leak into the derivatives;
+* **the database's higher orders**: per coefficient, its part beyond the window's model (the
+  tangent and the second-order terms about the window's mean, :meth:`~.a_priori.AprioriModel.
+  remainder`) is a regressor whose scale is a nuisance unknown, prior 1 at the trends' 1-sigma
+  (100 %): the Keshmiri fit's alpha^3 and alpha^4 read as slope in windows whose alpha swings
+  by degrees (a32 and a42 0.7-0.9 sigma off on average in strong winds, a32 covered in 77 % of
+  the windows: docs/robustness.md), and a vehicle without them pulls the scale to 0;
 * **sensor biases** (:class:`SensorKnowledge`) are *considered*, not estimated (Jategaonkar, ch.
   4, "consider parameters"): a constant offset of alpha, beta or an accelerometer axis of its
   stated 1-sigma moves the estimate by d q; d q d q^T is added to the covariance.  Within a
@@ -168,9 +174,17 @@ class _Window:
         self.split, fixed = a_priori.expansion(self.centre)
         self.fixed_matrix = fixed
         self.terms, curvature = a_priori.curvature(self.centre)
-        self.k0 = np.concatenate([coefficient_matrix(self.split, fixed).ravel(), curvature])
+        matrix = coefficient_matrix(self.split, fixed)
+        self.eq = equation_of_rows(self.n)
+        self.parity_rows = _parity_rows(self.n)
+        self.remainder = np.zeros((len(self.eq), 0))
+        self.remainder = self._remainder_columns(a_priori, features, matrix, curvature)
+        scales = self.remainder.shape[1]
+        self.k0 = np.concatenate([matrix.ravel(), curvature, np.ones(scales)])
         size = len(self.k0)
         relative, variation = a_priori.prior_errors(self.k0[:N_ENTRIES], curvature)
+        relative = np.concatenate([relative, np.zeros(scales)])
+        variation = np.concatenate([variation, np.full(scales, a_priori.variation_uncertainty)])
         sigma = np.hypot(relative, variation)
         nuisance = [s for s in range(size) if s not in IDENTIFIABLE_ENTRIES
                     and s not in CONSTANT_ENTRIES and sigma[s] > 0]
@@ -190,14 +204,32 @@ class _Window:
                     if part != 0.0:
                         self.prior_errors[f'a_priori_{kind}_{s}'] = (i, part)
         self.prior_mean = self.k0[self.unknown]
-        self.eq = equation_of_rows(self.n)
-        self.parity_rows = _parity_rows(self.n)
+
+    def _remainder_columns(self, a_priori, features, matrix, curvature):
+        """Return the a-priori model's higher orders as regressors (m, R), one per coefficient.
+
+        :meth:`~.a_priori.AprioriModel.remainder` per sample, taken to the rows as the constant
+        feature's column of each coefficient is (a force row its sample's, a moment row the
+        mean of its two samples'); coefficient r's column holds its own part only, and a
+        coefficient whose remainder is nil has none.  Each column's scale is a nuisance unknown
+        with prior 1 and the database's trends' 1-sigma, as its second-order terms have.
+        """
+        per_sample = a_priori.remainder(features, self.centre, matrix, self.terms, curvature)
+        _, x = self.design(self.states, self.imu, reconstructed=True)
+        samples = np.zeros((len(self.eq), self.n))
+        for k, rows in enumerate(sample_rows(self.n)):
+            samples[rows, k] = 1.0
+        samples /= samples.sum(axis=1, keepdims=True)
+        constants = x[:, [row * N_FEATURES + F1 for row in range(per_sample.shape[1])]]
+        columns = constants * (samples @ per_sample)
+        return columns[:, np.any(columns != 0.0, axis=0)]
 
     def design(self, states, imu, reconstructed=False):
         """Return (z, X) of ``states``, ``imu`` (reconstructed here unless ``reconstructed``)."""
         if not reconstructed:
             states = self.reconstruction.apply(states, imu, self.dt)
-        return design(states, self.inputs, imu, self.dt, self.centre, self.terms)
+        z, x = design(states, self.inputs, imu, self.dt, self.centre, self.terms)
+        return z, np.hstack([x, self.remainder])
 
     def residual(self, states, imu, theta):
         """Return z - X k of the window's data ``states``, ``imu`` at unknowns ``theta``."""
