@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 30000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 5070
+  message_count: 5077
   topics_with_message_count:
   - topic_metadata:
       name: /reentry/controller/gains
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 4
+    message_count: 11
   - topic_metadata:
       name: /reentry/controls
       type: sensor_msgs/msg/JointState
@@ -237,6 +237,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 30000000000
-    message_count: 5070
+    message_count: 5077
   custom_data: {}
   ros_distro: jazzy
