@@ -177,7 +177,6 @@ class _Window:
         matrix = coefficient_matrix(self.split, fixed)
         self.eq = equation_of_rows(self.n)
         self.parity_rows = _parity_rows(self.n)
-        self.remainder = np.zeros((len(self.eq), 0))
         self.remainder = self._remainder_columns(a_priori, features, matrix, curvature)
         scales = self.remainder.shape[1]
         self.k0 = np.concatenate([matrix.ravel(), curvature, np.ones(scales)])
@@ -215,7 +214,7 @@ class _Window:
         with prior 1 and the database's trends' 1-sigma, as its second-order terms have.
         """
         per_sample = a_priori.remainder(features, self.centre, matrix, self.terms, curvature)
-        _, x = self.design(self.states, self.imu, reconstructed=True)
+        _, x = design(self.states, self.inputs, self.imu, self.dt, self.centre, self.terms)
         samples = np.zeros((len(self.eq), self.n))
         for k, rows in enumerate(sample_rows(self.n)):
             samples[rows, k] = 1.0
@@ -326,27 +325,26 @@ def _gradients(window, changes, sigma, a_weighted, kept=None):
     return np.concatenate(gradients), predicted
 
 
-def _errors_in_variables(window, theta, weights, unknown, channels=None):
+def _errors_in_variables(window, weights):
     """Return {air channel: (E[dA^T dA], E[dA^T dy]) per unit sigma^2} of the regressors' noise.
 
     Every other sample moved by its own error sigma (the reconstructed channels' error less its
     window mean), both parities: the expectation over independent per-sample errors.
     """
+    unknown = window.unknown
+    states = window.reconstruction.apply(window.states, window.imu, window.dt)
+    z0, x0 = window.design(states, window.imu, reconstructed=True)
     out = {}
-    for channel in AIR_CHANNELS if channels is None else channels:
+    for channel in AIR_CHANNELS:
         scale = window.reconstruction.error_scale(channel)
         scale = np.ones(window.n) if scale is None else scale
         xx = np.zeros((len(unknown), len(unknown)))
         xy = np.zeros(len(unknown))
         step = _STATE_STEP[channel]
-        moved = window.reconstruction.apply(window.states, window.imu, window.dt)[:, channel]
         for parity in (0, 1):
-            shift = np.zeros(window.n)
-            shift[parity::2] = step * scale[parity::2]
-            z, x = window.design(_with_channel(window, channel, moved + shift), window.imu,
-                                 reconstructed=True)
-            z0, x0 = window.design(_with_channel(window, channel, moved), window.imu,
-                                   reconstructed=True)
+            moved = states.copy()
+            moved[parity::2, channel] += step * scale[parity::2]
+            z, x = window.design(moved, window.imu, reconstructed=True)
             da = (x - x0)[:, unknown] * weights[:, None] / step
             dy = ((z - z0) - (x - x0)[:, window.fixed] @ window.k0[window.fixed]) * weights \
                 / step
@@ -354,13 +352,6 @@ def _errors_in_variables(window, theta, weights, unknown, channels=None):
             xy += da.T @ dy
         out[channel] = (xx, xy)
     return out
-
-
-def _with_channel(window, channel, values):
-    """Return the reconstructed states of the window with ``channel`` replaced by ``values``."""
-    states = window.reconstruction.apply(window.states, window.imu, window.dt)
-    states[:, channel] = values
-    return states
 
 
 def _solve(a, y, weights, prior, prior_mean, eiv, variances, known, cap=CORRECTION_CAP):
@@ -475,7 +466,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
     for attempt in range(6):
         variances = {c: air[c][1] ** 2 for c in AIR_CHANNELS}
         y, a = window.columns(theta)
-        eiv = _errors_in_variables(window, theta, weights, window.unknown)
+        eiv = _errors_in_variables(window, weights)
         theta, information = _solve(a, y, weights, window.prior, window.prior_mean, eiv,
                                     variances, known)
         residual = (y - a @ theta) * weights
@@ -534,9 +525,8 @@ def _lag_effects(measured, dt, sensors, a_priori, lags, theta, estimate, imu_noi
             window = _Window(states, inputs, imu, dt, sensors, a_priori, np.zeros(N_STATES))
             window.reconstruction = Reconstruction.of_window(states, imu, dt, estimate, inputs)
             weights = equation_weights[window.eq] / row_noise(states, imu_noise, dt)
-            start = theta if len(theta) == len(window.unknown) else window.prior_mean
             y, a = window.columns()
-            eiv = _errors_in_variables(window, start, weights, window.unknown)
+            eiv = _errors_in_variables(window, weights)
             solved[d] = _solve(a, y, weights, window.prior, window.prior_mean, eiv, variances,
                                len(window.unknown))[0][:N_IDENTIFIABLE]
         except (np.linalg.LinAlgError, ValueError):
