@@ -131,3 +131,43 @@ def test_the_databases_higher_orders_leave_the_drag_and_pitch_slopes_unbiased_in
                      / np.sqrt(np.diag(est.identifiable_covariance))[q])
     z = np.array(z)
     assert np.all(np.abs(z.mean(axis=0)) < 0.35) and np.mean(np.abs(z) > 2.0) < 0.1, z
+
+
+def test_the_reconstructed_channels_error_expectation_is_the_monte_carlo_one():
+    """E[dA^T dA] of a smoothed beta: its neighbouring samples' errors are nearly one error.
+
+    Equation error's errors-in-variables correction against a Monte Carlo of the same window:
+    white noise on the measured beta, through the smoother, less its window mean (which the
+    constants take), into the design.  Counting a moment row's two samples as independent,
+    the correction was about half the Monte Carlo's in the moment equations.
+    """
+    from reentry_id_ros.core.estimation import equation_error as ee
+    from reentry_id_ros.core.estimation.reconstruction import Reconstruction
+    from reentry_id_ros.core.estimation.sensor_knowledge import sensor_knowledge
+    config = SimulationConfig(wind='none', seed=23300, sensors='flight',
+                              vehicle=trimmable_random_vehicle(23300, 0.2), duration=1.53)
+    flight = simulate_world(config)[0]
+    states, inputs, imu = flight.states[:50], flight.inputs[:50], flight.imu[:50]
+    window = ee._Window(states, inputs, imu, 0.03, sensor_knowledge(flight.imu_noise_std),
+                        ee.DEFAULT_APRIORI, np.zeros(10))
+    noise = np.full(10, 8.7e-4)
+    window.reconstruction = Reconstruction.of_window(states, imu, 0.03, noise, inputs)
+    assert 4 in window.reconstruction.ratios          # calm air: the kinematics explain beta
+    weights = 1.0 / ee.row_noise(states, flight.imu_noise_std, 0.03)
+    expected = ee._errors_in_variables(window, weights)[4][0]
+    smoothed = window.reconstruction.apply(states, imu, 0.03)
+    _, x0 = window.design(smoothed, imu, reconstructed=True)
+    rng = np.random.default_rng(23300)
+    draws, sample = 1500, np.zeros_like(expected)
+    for _ in range(draws):
+        noisy = states.copy()
+        noisy[:, 4] += rng.normal(0.0, 1e-4, len(states))
+        error = window.reconstruction.apply(noisy, imu, 0.03)[:, 4] - smoothed[:, 4]
+        moved = smoothed.copy()
+        moved[:, 4] += error - error.mean()
+        _, x = window.design(moved, imu, reconstructed=True)
+        da = (x - x0)[:, window.unknown] * weights[:, None] / 1e-4
+        sample += da.T @ da / draws
+    moments = [i for i in range(14) if np.abs(sample[i, i]) > 1e-9 * np.abs(sample).max()]
+    ratio = np.diag(expected)[moments] / np.diag(sample)[moments]
+    assert len(moments) >= 2 and np.all(np.abs(ratio - 1.0) < 0.15), ratio

@@ -86,8 +86,8 @@ from .fusion import ErrorBudget
 from .reconstruction import (air_data_delay, aligned, delay_scores, high_frequency_noise,
                              imu_high_frequency_noise, plausible_delays, Reconstruction)
 from .regression import (checked_telemetry, design, equation_of_rows, EQUATIONS, N_ENTRIES,
-                         row_noise, sample_rows)
-from .uncertainty import scaled_inverse
+                         row_noise, row_samples, sample_rows)
+from .uncertainty import capped_correction, scaled_inverse
 
 _DEG = np.pi / 180.0
 #: Slot of vec(K) of each identifiable quantity (a sum's slot holds the sum).
@@ -328,28 +328,40 @@ def _gradients(window, changes, sigma, a_weighted, kept=None):
 def _errors_in_variables(window, weights):
     """Return {air channel: (E[dA^T dA], E[dA^T dy]) per unit sigma^2} of the regressors' noise.
 
-    Every other sample moved by its own error sigma (the reconstructed channels' error less its
-    window mean), both parities: the expectation over independent per-sample errors.
+    Every other sample moved (both parities) gives each row's change per unit error of its
+    even and its odd sample; the expectation weighs them by the errors' covariance: white for a
+    measured channel, the smoother's (less its window mean, which the constants take) for a
+    reconstructed one, whose neighbouring samples' errors are nearly the same (a moment row
+    takes two samples: counted as independent, its correction was half what it needs).
     """
     unknown = window.unknown
     states = window.reconstruction.apply(window.states, window.imu, window.dt)
     z0, x0 = window.design(states, window.imu, reconstructed=True)
+    samples = row_samples(window.n)
     out = {}
     for channel in AIR_CHANNELS:
-        scale = window.reconstruction.error_scale(channel)
-        scale = np.ones(window.n) if scale is None else scale
-        xx = np.zeros((len(unknown), len(unknown)))
-        xy = np.zeros(len(unknown))
         step = _STATE_STEP[channel]
+        da, dy = [], []
         for parity in (0, 1):
             moved = states.copy()
-            moved[parity::2, channel] += step * scale[parity::2]
+            moved[parity::2, channel] += step
             z, x = window.design(moved, window.imu, reconstructed=True)
-            da = (x - x0)[:, unknown] * weights[:, None] / step
-            dy = ((z - z0) - (x - x0)[:, window.fixed] @ window.k0[window.fixed]) * weights \
-                / step
-            xx += da.T @ da
-            xy += da.T @ dy
+            da.append((x - x0)[:, unknown] * weights[:, None] / step)
+            dy.append(((z - z0) - (x - x0)[:, window.fixed] @ window.k0[window.fixed])
+                      * weights / step)
+        covariance = window.reconstruction.error_covariance(channel, window.n)
+        # (m, 2, 2): the covariance of each row's even and odd sample's errors (0: no sample)
+        present = samples >= 0
+        index = np.where(present, samples, 0)
+        row_covariance = (covariance[index[:, :, None], index[:, None, :]]
+                          * present[:, :, None] * present[:, None, :])
+        xx = np.zeros((len(unknown), len(unknown)))
+        xy = np.zeros(len(unknown))
+        for i in (0, 1):
+            for j in (0, 1):
+                c = row_covariance[:, i, j]
+                xx += (da[i] * c[:, None]).T @ da[j]
+                xy += (da[i] * c[:, None]).T @ dy[j]
         out[channel] = (xx, xy)
     return out
 
@@ -358,7 +370,7 @@ def _solve(a, y, weights, prior, prior_mean, eiv, variances, known, cap=CORRECTI
     """Weighted, prior-regularised, errors-in-variables-corrected normal equations.
 
     The correction removes at most ``cap`` of the information in any direction
-    (:func:`_corrected`).
+    (:func:`~.uncertainty.capped_correction`).
     """
     aw = a * weights[:, None]
     information = aw.T @ aw + np.diag(prior)
@@ -366,7 +378,7 @@ def _solve(a, y, weights, prior, prior_mean, eiv, variances, known, cap=CORRECTI
     if eiv:
         xx = sum((variances[c] * m for c, (m, _) in eiv.items()), np.zeros((known, known)))
         xy = sum((variances[c] * v for c, (_, v) in eiv.items()), np.zeros(known))
-        information, rhs = _corrected(information, rhs, xx, xy, cap)
+        information, rhs = capped_correction(information, rhs, xx, xy, cap)
     return np.linalg.solve(information, rhs), information
 
 
@@ -379,31 +391,6 @@ def _check(states, inputs, imu):
             and np.all(np.isfinite(imu))):
         raise ValueError('window contains non-finite samples')
     return states, inputs, imu
-
-
-def _corrected(information, rhs, correction, correction_rhs, cap):
-    """Return (information - E_c, rhs - e_c): the correction limited to ``cap``.
-
-    The correction is limited to ``cap`` of the information in every direction, the right-hand
-    side's correction alike.
-
-    In the basis where the information is the identity (M^-1/2 E M^-1/2 = U diag(l) U^T), each
-    direction's correction is scaled by min(l, cap) / l; an over-stated noise or an alpha
-    nearly proportional to the elevator (the augmentation) must not make the problem singular.
-    """
-    scale = np.sqrt(np.abs(np.diag(information)))
-    scale[scale == 0] = 1.0
-    m = information / np.outer(scale, scale)
-    values, vectors = np.linalg.eigh(0.5 * (m + m.T))
-    root = vectors * np.sqrt(np.maximum(values, 1e-300))
-    inverse_root = vectors / np.sqrt(np.maximum(values, 1e-300))
-    relative = inverse_root.T @ (correction / np.outer(scale, scale)) @ inverse_root
-    lam, u = np.linalg.eigh(0.5 * (relative + relative.T))
-    factor = np.where(lam > cap, cap / np.where(lam > 0, lam, 1.0), 1.0)
-    shrink = (u * factor) @ u.T
-    e = (root @ (u * (lam * factor)) @ u.T @ root.T) * np.outer(scale, scale)
-    r = scale * (root @ shrink @ (inverse_root.T @ (correction_rhs / scale)))
-    return information - e, rhs - r
 
 
 def equation_error(states, inputs, imu, dt, sensors, *, a_priori=DEFAULT_APRIORI):
@@ -490,8 +477,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
         air = updated
         if moved < 0.1 or attempt >= 4:
             estimate = estimate.copy()
-            for c in AIR_CHANNELS:
-                estimate[c] = air[c][1]
+            estimate[list(AIR_CHANNELS)] = [air[c][1] for c in AIR_CHANNELS]
             window.reconstruction = Reconstruction.of_window(states, imu, dt, estimate, inputs)
             probe = False       # one more solve, with the reconstruction decided
     imu_sources = {f'imu_{c}': (float(imu_noise[c]), 'data')

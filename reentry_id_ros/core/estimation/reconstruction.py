@@ -297,13 +297,15 @@ class Reconstruction:
             out[:, channel] = sy @ out[:, channel] + su @ steps
         return out
 
-    def error_scale(self, channel):
-        """Return, per sample, the smoothed error's sigma per unit of white noise, less its mean.
+    def error_covariance(self, channel, n):
+        """Return (n, n): the channel's error covariance per unit white noise.
 
-        The window mean of the error the constant columns take.
+        White (the identity) for a channel left as measured; for a reconstructed one the
+        smoother's, S_y S_y^T less the window mean of the error, which the constant columns
+        take (a smoothed error is mostly slow: its mean is most of it).
         """
         if channel not in self.matrices:
-            return None
+            return np.eye(n)
         sy = self.matrices[channel][0]
         centred = sy - sy.mean(axis=0, keepdims=True)
-        return np.sqrt(np.sum(centred ** 2, axis=1))
+        return centred @ centred.T

@@ -18,6 +18,8 @@ coefficient matrix K of eq. (4) (6 coefficients x 10 features, :mod:`~..model.ae
 noise-free data of the reduced model, and the equation of each row (:data:`EQUATIONS`).  It is
 compiled (one call per window and per perturbation of the noise propagation).
 """
+import functools
+
 import numpy as np
 
 from ..model.aerodynamics import N_COEFFICIENTS, N_FEATURES
@@ -57,6 +59,16 @@ def sample_rows(n):
                 if 0 <= j < n - 1:
                     here.append(base + axis * (n - 1) + j)
         out.append(np.array(here))
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def row_samples(n):
+    """Return (m, 2): each row's even and odd sample (-1: none) of a window of ``n`` samples."""
+    out = np.full((len(equation_of_rows(n)), 2), -1, dtype=int)
+    for k, rows in enumerate(sample_rows(n)):
+        out[rows, k % 2] = k
+    out.setflags(write=False)
     return out
 
 

@@ -138,3 +138,28 @@ def cramer_rao(jacobian, residual, dof=None, rcond=None, null_tolerance=1e-8, si
                            correlation=correlation, singular_values=s, condition_number=condition,
                            rank=rank, sigma2=sigma2, determined=determined,
                            combination_errors=combination_errors)
+
+
+def capped_correction(information, rhs, correction, correction_rhs, cap):
+    """Return (information - E_c, rhs - e_c): the correction limited to ``cap``.
+
+    The correction is limited to ``cap`` of the information in every direction, the right-hand
+    side's correction alike.
+
+    In the basis where the information is the identity (M^-1/2 E M^-1/2 = U diag(l) U^T), each
+    direction's correction is scaled by min(l, cap) / l; an over-stated noise or an alpha
+    nearly proportional to the elevator (the augmentation) must not make the problem singular.
+    """
+    scale = np.sqrt(np.abs(np.diag(information)))
+    scale[scale == 0] = 1.0
+    m = information / np.outer(scale, scale)
+    values, vectors = np.linalg.eigh(0.5 * (m + m.T))
+    root = vectors * np.sqrt(np.maximum(values, 1e-300))
+    inverse_root = vectors / np.sqrt(np.maximum(values, 1e-300))
+    relative = inverse_root.T @ (correction / np.outer(scale, scale)) @ inverse_root
+    lam, u = np.linalg.eigh(0.5 * (relative + relative.T))
+    factor = np.where(lam > cap, cap / np.where(lam > 0, lam, 1.0), 1.0)
+    shrink = (u * factor) @ u.T
+    e = (root @ (u * (lam * factor)) @ u.T @ root.T) * np.outer(scale, scale)
+    r = scale * (root @ shrink @ (inverse_root.T @ (correction_rhs / scale)))
+    return information - e, rhs - r
