@@ -298,6 +298,21 @@ def _sensitivities(window, theta, weights):
     return out
 
 
+def _noise_theta(theta, prior_mean):
+    """Return the unknowns the published noise is propagated at: each the larger of the two.
+
+    A noisy regressor's error moves the estimate by the true derivative times the error; an
+    estimate the noise has attenuated toward zero understates that, and with it its own
+    sigma, so that fusing windows weighed the most attenuated the most (`flight` sensors in
+    normal winds: C_l,beta 20-50 % low in a window, fused 2-3 sigma low).  The larger of the
+    estimate and the a-priori value (which the noise does not attenuate) in magnitude.  The
+    noise levels themselves are found at the estimate (``_equation_error``): the residual they
+    explain is the estimate's.
+    """
+    keep = np.abs(theta) >= np.abs(prior_mean)
+    return np.where(keep, theta, prior_mean)
+
+
 def _gradients(window, changes, sigma, a_weighted, kept=None):
     """Return (g (N, 6, p), {channel: predicted residual sum of squares per equation (6,)}).
 
@@ -562,7 +577,7 @@ def _publish(window, theta, information, a, weights, residual, eiv, air, sigmas,
              imu_sources):
     """Covariance, adequacy and the result (module docstring, "Covariance")."""
     aw = a * weights[:, None]
-    changes = _sensitivities(window, theta, weights)
+    changes = _sensitivities(window, _noise_theta(theta, window.prior_mean), weights)
     gradients, predicted = _gradients(window, changes, sigmas(), aw)
     observed = np.array([np.sum(residual[window.eq == e] ** 2) for e in range(len(EQUATIONS))])
     expected = sum(predicted.values(), np.zeros(len(EQUATIONS)))
