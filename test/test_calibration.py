@@ -10,10 +10,13 @@ For each published covariance C and the errors e = estimate - truth of the 14 id
 quantities over W windows (or flights), z = e / sqrt(diag C):
 
 * the share of the 14 W values with |z| <= 1 must lie in :data:`ONE_SIGMA_BAND` and the share
-  with |z| <= 2 in :data:`TWO_SIGMA_BAND`: for Gaussian errors those hold when the true error
-  sigma is between 0.61 and 1.10 of the published one (around exact calibration, 68.3 % and
-  95.4 %, more room on the conservative side: the identifier considers sensor biases, a-priori
-  model errors and the database's higher orders that a world may not have, or have smaller);
+  with |z| <= 2 at least :data:`TWO_SIGMA_BAND`'s lower end: for Gaussian errors those hold
+  when the true error sigma is between 0.61 and 1.10 of the published one (around exact
+  calibration, 68.3 % and 95.4 %, more room on the conservative side: the identifier considers
+  sensor biases, a-priori model errors and the database's higher orders that a world may not
+  have, or have smaller).  The conservative side is the 1-sigma share's to check: at an error
+  ratio of 0.61, 0.1 % of the values lie beyond 2 sigma, 0.3 of the 336 fused ones, so a 2-sigma
+  share of 1.0 is as likely at 0.65 as not (the fused check failed so, by one value, at 0.64);
 * each quantity's own 2-sigma coverage at least the binomial 99.9 % lower band of
   :data:`QUANTITY_COVERAGE` (for W = 60: 37 of 60).
 
@@ -24,7 +27,11 @@ ratio 0.71; 0.995 for the 2-sigma share) until the database's higher orders beca
 (`equation_error.py`): they took the drag's slopes from 77 % coverage in strong winds to 95 %
 and made the estimates more accurate than their intervals, which carry the database's trends
 at 100 % for vehicles that follow them within 25 % here (docs/robustness.md, "Higher
-orders").  ``test_the_checks_fail_*`` shows the checks' power where each estimate sits: the
+orders").  The same checks hold for the default pipeline's fused estimates with `flight`
+sensors (flush-air-data class alpha and beta, 0.05 deg of noise and a 0.1 deg bias, neither
+told), where the reconstruction of beta in the windows whose own data called for it had left
+C_l,beta and C_l,delta_r fused 2-3 sigma off (docs/robustness.md, "The flight decides the
+reconstruction").  ``test_the_checks_fail_*`` shows the checks' power where each estimate sits: the
 same errors against a covariance that puts them at 1.41 x its sigma (overconfident) or at half
 of it (too wide) fail.
 """
@@ -33,7 +40,7 @@ import pytest
 from scipy import stats
 
 from reentry_id_ros.core.estimation.identification import EstimateFusion, identify_flight
-from reentry_id_ros.core.model.vehicle_spec import random_vehicle
+from reentry_id_ros.experiment.robustness import trimmable_random_vehicle
 from reentry_id_ros.core.simulation.flight import SimulationConfig, simulate_world
 from reentry_id_ros.core.simulation.truth import local_truth
 
@@ -41,7 +48,7 @@ from reentry_id_ros.core.simulation.truth import local_truth
 LEVEL = 0.999
 #: Accepted shares of |z| <= 1 and |z| <= 2 over every (window, quantity).
 ONE_SIGMA_BAND = (0.60, 0.90)
-TWO_SIGMA_BAND = (0.93, 0.999)
+TWO_SIGMA_BAND = (0.93, 1.0)
 #: Least 2-sigma coverage of any one quantity (the issue's floor), before sampling spread.
 QUANTITY_COVERAGE = 0.80
 
@@ -66,11 +73,11 @@ def calibrated(errors, covariances):
             and bool(np.all(within >= coverage_floor(len(errors)))))
 
 
-def flights(count, windows, first_seed):
+def flights(count, windows, first_seed, sensors='realistic'):
     """Yield (seed, flight, simulator) of ``count`` off-nominal vehicles in normal winds."""
     for seed in range(first_seed, first_seed + count):
-        config = SimulationConfig(wind='normal', seed=seed, sensors='realistic',
-                                  vehicle=random_vehicle(seed, 0.25),
+        config = SimulationConfig(wind='normal', seed=seed, sensors=sensors,
+                                  vehicle=trimmable_random_vehicle(seed, 0.25),
                                   duration=windows * 1.5 + 0.03)
         flight, simulator = simulate_world(config)
         yield seed, flight, simulator
@@ -92,12 +99,13 @@ def window_errors(algorithm, count=6, windows=10, first_seed=300):
     return np.array(errors), np.array(covariances)
 
 
-def fused_errors(count=24, windows=10, first_seed=400):
+def fused_errors(count=24, windows=10, first_seed=400, algorithm='equation_error',
+                 sensors='realistic'):
     """Return the errors and covariances of the fused estimate after each flight's last window."""
     errors, covariances = [], []
-    for seed, flight, simulator in flights(count, windows, first_seed):
+    for seed, flight, simulator in flights(count, windows, first_seed, sensors):
         fusion = EstimateFusion()
-        for estimate in identify_flight(flight, algorithm='equation_error', seed=seed):
+        for estimate in identify_flight(flight, algorithm=algorithm, seed=seed):
             span = slice(50 * estimate.index, 50 * estimate.index + 50)
             fused = fusion.update(estimate, flight.time[span], flight.states[span],
                                   flight.inputs[span])
@@ -119,6 +127,11 @@ def pipeline_windows():
 @pytest.fixture(scope='module')
 def fused_flights():
     return fused_errors()
+
+
+@pytest.fixture(scope='module')
+def fused_flight_sensors():
+    return fused_errors(count=8, first_seed=23100, algorithm='pipeline', sensors='flight')
 
 
 def test_the_bands_hold_a_calibrated_sample_and_refuse_a_scaled_one():
@@ -147,6 +160,12 @@ def test_fused_covariance_is_calibrated(fused_flights):
     assert calibrated(*fused_flights), calibration(*fused_flights)
 
 
+def test_fused_covariance_is_calibrated_with_flush_air_data_class_sensors(fused_flight_sensors):
+    # measured (1-sigma / 2-sigma shares, RMS z): 0.71 / 0.89, 1.19 before the flight decided
+    # the reconstruction (C_l,delta_r inside 2 sigma in 5 of 8 flights); 0.80 / 0.97, 0.82
+    assert calibrated(*fused_flight_sensors), calibration(*fused_flight_sensors)
+
+
 def rescaled(estimates, ratio):
     """Return the covariances scaled so that the errors' RMS z becomes ``ratio``."""
     errors, covariances = estimates
@@ -156,7 +175,7 @@ def rescaled(estimates, ratio):
 
 @pytest.mark.parametrize('ratio', [1.41, 0.5])
 @pytest.mark.parametrize('published', ['equation_error_windows', 'pipeline_windows',
-                                       'fused_flights'])
+                                       'fused_flights', 'fused_flight_sensors'])
 def test_the_checks_fail_when_the_errors_are_put_off_their_sigma(published, ratio, request):
     # relative to where each estimate sits (its errors' RMS z, 0.65-0.8 here): a covariance
     # that puts the same errors at 1.41 x its sigma (overconfident) or at half of it fails

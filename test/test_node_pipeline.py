@@ -54,7 +54,7 @@ def test_pipeline_online_equals_offline_and_the_fused_estimate_is_published(
                                   flight.inputs[window], algorithm='pipeline', index=w,
                                   seed=window_seed(SEED, flight.time[50 * w]), imu=imu,
                                   sensors=known.for_window(flight.states[window],
-                                                           flight.inputs[window], imu))
+                                                           flight.inputs[window], imu, 0.03))
         params, fitness, std = m.read_parameters(online)
         np.testing.assert_array_equal(params, offline.parameters)
         assert fitness == offline.fitness

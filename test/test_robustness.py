@@ -79,13 +79,37 @@ def test_the_air_data_lag_is_found_from_the_data_and_is_the_same_online_and_offl
     lagged = _flight(random_vehicle(5, 0.1), sensors='flight', wind='strong', windows=6)
     known = FlightSensors(sensor_knowledge(lagged.imu_noise_std))
     delays = [known.for_window(lagged.states[s:s + 50], lagged.inputs[s:s + 50],
-                               lagged.imu[s:s + 50]).air_data_delay for s in range(0, 300, 50)]
+                               lagged.imu[s:s + 50], 0.03).air_data_delay
+              for s in range(0, 300, 50)]
     assert delays[-1] == 2 and delays[-2] == 2, delays     # the flight level's 2 samples
     prompt = _flight(random_vehicle(5, 0.1), wind='strong', windows=6)
     known = FlightSensors(sensor_knowledge(prompt.imu_noise_std))
     assert all(known.for_window(prompt.states[s:s + 50], prompt.inputs[s:s + 50],
-                                prompt.imu[s:s + 50]).air_data_delay == 0
+                                prompt.imu[s:s + 50], 0.03).air_data_delay == 0
                for s in range(0, 300, 50))
+
+
+def test_the_flight_decides_which_air_data_the_imu_reconstructs():
+    """Calm air: alpha and beta from the IMU's kinematics; normal winds: as measured.
+
+    A window's own 50 samples put beta's most likely Q / R at 0.01 or below in about one
+    normal-wind window in ten with `flight` sensors, and smoothing those windows' beta left
+    C_l,beta 20-50 % low, the same sign every time; the median over the flight's windows does
+    not (docs/robustness.md, "The flight decides the reconstruction").
+    """
+    from reentry_id_ros.core.estimation.equation_error import equation_error
+    for wind, expected in (('none', True), ('normal', False)):
+        flight = _flight(random_vehicle(23310, 0.2), sensors='flight', wind=wind, seed=23310,
+                         windows=6)
+        known = FlightSensors(sensor_knowledge(flight.imu_noise_std))
+        for s in range(0, 300, 50):
+            window = flight.states[s:s + 50], flight.inputs[s:s + 50], flight.imu[s:s + 50]
+            sensors = known.for_window(*window, 0.03)
+            assert s == 0 or (4 in sensors.explained_channels) == expected, (wind, s)
+        assert expected or 3 not in sensors.explained_channels
+        assert 'reconstructed from the IMU' in sensors.source
+        used = equation_error(*window, 0.03, sensors).info['reconstruction_ratios']
+        assert (4 in used) == expected, (wind, used)
 
 
 def test_the_lags_the_data_do_not_exclude_widen_the_window_and_a_stated_lag_does_not(
@@ -103,7 +127,7 @@ def test_the_lags_the_data_do_not_exclude_widen_the_window_and_a_stated_lag_does
     from reentry_id_ros.core.estimation.equation_error import equation_error
     for s in range(0, 200, 50):
         window = calm.states[s:s + 50], calm.inputs[s:s + 50], calm.imu[s:s + 50]
-        sensors = found.for_window(*window)
+        sensors = found.for_window(*window, 0.03)
         untold = equation_error(*window, 0.03, sensors)
         told = equation_error(*window, 0.03, stated)
     lags = [k for k in untold.budget.common if k.startswith('air_data_lag_')]

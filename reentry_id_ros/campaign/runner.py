@@ -27,7 +27,7 @@ from reentry_id_ros.core.estimation.identification import (DEFAULT_ALGORITHM, id
                                                            IMU_ALGORITHMS)
 from reentry_id_ros.core.estimation.sensor_knowledge import FlightSensors, sensor_knowledge
 from reentry_id_ros.core.model.sensors import sensor_model
-from reentry_id_ros.core.windowing import contiguous_window_starts, window_seed
+from reentry_id_ros.core.windowing import contiguous_window_starts, sample_spacing, window_seed
 from reentry_id_ros.core.model.parameters import PARAMETER_NAMES, SUM_NAMES
 from reentry_id_ros.io.estimates import determined_relative_errors, EstimatesCsv, estimate_row
 
@@ -222,7 +222,8 @@ def window_tasks(flight, settings, bag):
         imu = None if flight.imu is None else flight.imu[start:stop]
         known = None
         if imu is not None and settings.algorithm in IMU_ALGORITHMS:
-            known = sensors.for_window(flight.states[start:stop], flight.inputs[start:stop], imu)
+            known = sensors.for_window(flight.states[start:stop], flight.inputs[start:stop], imu,
+                                       sample_spacing(flight.time[start:stop]))
         tasks.append({'bag': bag, 'window': w, 'seed': window_seed(settings.seed,
                                                                    flight.time[start]),
                       'times': flight.time[start:stop], 'states': flight.states[start:stop],

@@ -40,8 +40,8 @@ from reentry_id_ros.core.estimation.identification import (ALGORITHMS, DEFAULT_A
 from reentry_id_ros.core.estimation.sensor_knowledge import FlightSensors, sensor_knowledge
 from reentry_id_ros.core.model.sensors import sensor_model
 from reentry_id_ros.core.model.telemetry import INPUT_NAMES, STATE_NAMES
-from reentry_id_ros.core.windowing import (CONTROLS, DEFAULT_SAMPLE_PERIOD, STATES, StampPairer,
-                                           window_seed, WindowAssembler)
+from reentry_id_ros.core.windowing import (CONTROLS, DEFAULT_SAMPLE_PERIOD, sample_spacing,
+                                           STATES, StampPairer, window_seed, WindowAssembler)
 from reentry_id_ros.nodes.common import (Diagnostics, EXIT_OK, LAST_STATUS_DELIVERY_S, level_of,
                                          node_process, ParameterSpec, ReentryNode, RejectionLog,
                                          StartupError, watch_teardown)
@@ -414,7 +414,8 @@ class IdentifierNode(ReentryNode, name=NODE_NAME, specs=SPECS):
                 self.get_logger().warning(warning)
             self._sensor_warnings = len(known.warnings)
             self._sensors = FlightSensors(known)
-        return self._sensors.for_window(window.states, window.inputs, imu)
+        return self._sensors.for_window(window.states, window.inputs, imu,
+                                        sample_spacing(window.times))
 
     def _on_reset(self, request, response):
         """``~/reset`` (std_srvs/Trigger): start the fused estimate over at the next window."""

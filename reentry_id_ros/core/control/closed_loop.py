@@ -27,7 +27,7 @@ from ..model.telemetry import Flight
 from ..simulation.flight import FlightSimulator
 from ..simulation.trim import trim
 from ..simulation.truth import operating_point
-from ..windowing import DEFAULT_WINDOW_LENGTH, window_seed
+from ..windowing import DEFAULT_WINDOW_LENGTH, sample_spacing, window_seed
 from .tracking import CommandSchedule, GainChange, TrackingController, vehicle_design
 
 CONTROLLERS = ('fixed', 'identified', 'oracle')
@@ -110,7 +110,7 @@ class _Identification:
 
     def window(self, index, times, states, inputs, imu):
         """Identify and fuse one window; return (fused WindowEstimate or None, adequate)."""
-        sensors = self.sensors.for_window(states, inputs, imu)
+        sensors = self.sensors.for_window(states, inputs, imu, sample_spacing(times))
         estimate = identify_window(times, states, inputs, algorithm=self.algorithm,
                                    seed=window_seed(self.seed, times[0]), index=index, imu=imu,
                                    sensors=sensors)

@@ -493,7 +493,8 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
         if moved < 0.1 or attempt >= 4:
             estimate = estimate.copy()
             estimate[list(AIR_CHANNELS)] = [air[c][1] for c in AIR_CHANNELS]
-            window.reconstruction = Reconstruction.of_window(states, imu, dt, estimate, inputs)
+            window.reconstruction = Reconstruction.of_window(
+                states, imu, dt, estimate, inputs, sensors.explained_channels)
             probe = False       # one more solve, with the reconstruction decided
     imu_sources = {f'imu_{c}': (float(imu_noise[c]), 'data')
                    for c in range(N_IMU_CHANNELS) if not sensors.imu_noise_std[c] > 0}
@@ -524,7 +525,8 @@ def _lag_effects(measured, dt, sensors, a_priori, lags, theta, estimate, imu_noi
         try:
             states, inputs, imu = (x[:n] for x in aligned(*measured, d))
             window = _Window(states, inputs, imu, dt, sensors, a_priori, np.zeros(N_STATES))
-            window.reconstruction = Reconstruction.of_window(states, imu, dt, estimate, inputs)
+            window.reconstruction = Reconstruction.of_window(
+                states, imu, dt, estimate, inputs, sensors.explained_channels)
             weights = equation_weights[window.eq] / row_noise(states, imu_noise, dt)
             y, a = window.columns()
             eiv = _errors_in_variables(window, weights)

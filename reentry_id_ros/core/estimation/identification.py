@@ -370,7 +370,7 @@ def identify_flight(flight, *, algorithm='lfpio', seed=1, length=DEFAULT_WINDOW_
         sensors = None
         if imu is not None and algorithm in IMU_ALGORITHMS:
             sensors = known.for_window(flight.states[start:stop], flight.inputs[start:stop],
-                                       imu)
+                                       imu, sample_spacing(flight.time[start:stop]))
         estimate = identify_window(flight.time[start:stop], flight.states[start:stop],
                                    flight.inputs[start:stop], algorithm=algorithm,
                                    seed=window_seed(seed, flight.time[start]), index=w,

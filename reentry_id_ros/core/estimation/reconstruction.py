@@ -50,12 +50,33 @@ SMOOTHING_SAMPLES = 7
 #: the local-level model, whose wind is a random walk, smooths away real air-relative motion
 #: (measured: in strong winds, a52 and a53 biased 2-4 sigma by a smoothed beta).
 RECONSTRUCTION_SHARE = 0.05
-#: ... and when the kinematics explain the channel's motion: the most likely Q / R at most this.
-#: A larger ratio means the wind moves the channel more than the noise does, where the
-#: local-level model (a random-walk wind) distorts real motion: measured in strong winds, and
-#: with `flight` sensors (0.05 deg) in normal winds at 0.1, where a smoothed beta left the roll
-#: and yaw derivatives 0.4-1.5 sigma high in every window of 7 of 8 flights (docs/robustness.md).
+#: ... and when the kinematics explain the channel's motion over the flight: the median over
+#: its windows so far of the most likely Q / R at most this (:func:`explained_channels`).  A
+#: larger ratio means the wind moves the channel more than the noise does, where the local-level
+#: model (a random-walk wind) distorts real motion: measured in strong winds, and with `flight`
+#: sensors (0.05 deg) in normal winds, where a smoothed beta left the roll and yaw derivatives
+#: 0.4-1.5 sigma high in every window of 7 of 8 flights (docs/robustness.md).  The flight's
+#: windows decide, not the window alone: 50 samples' ratio fell to 0.01 or below in 11 % of
+#: normal-wind windows with `flight` sensors, and those windows' C_l,beta came out 20-50 %
+#: attenuated by the smoothing, the same sign every time, which fusion turned into 2-3 sigma.
 RECONSTRUCTION_RATIO = 0.01
+
+
+def window_ratios(states, imu, dt, channels=RECONSTRUCTED):
+    """Return {channel: the most likely Q / R} of a window's (aligned) air data."""
+    return {c: most_likely_ratio(states[:, c], kinematic_steps(states, imu, dt, c))
+            for c in channels}
+
+
+def explained_channels(ratios):
+    """Return the channels whose median ratio over the windows ``ratios`` [{c: Q / R}] is small.
+
+    The channels the kinematics explain over the flight: the wind there moves them less than
+    their noise does (:data:`RECONSTRUCTION_RATIO`).  The median of the logarithms: the ratios
+    spread over decades (1e-6 to 0.06 in calm air).
+    """
+    return tuple(c for c in ratios[0]
+                 if np.median(np.log([r[c] for r in ratios])) <= np.log(RECONSTRUCTION_RATIO))
 
 
 def kinematic_rates(states, imu):
@@ -265,25 +286,28 @@ class Reconstruction:
     matrices: dict      # channel -> (S_y, S_u)
 
     @classmethod
-    def of_window(cls, states, imu, dt, noise_std, inputs=None, channels=RECONSTRUCTED):
+    def of_window(cls, states, imu, dt, noise_std, inputs=None, explained=None):
         """Choose the channels and their Q / R (maximum likelihood) on the window's data.
 
         ``noise_std`` (10,): the channels' noise; a channel whose noise variance is below
         :data:`RECONSTRUCTION_SHARE` of its variance in the window is left as measured.  With
         ``inputs`` (n, 3), the variance the surfaces do not explain (the augmentation moves the
         elevator with alpha: the regression separates what the surfaces do not).
+        ``explained``: the channels the kinematics explain over the flight
+        (:func:`explained_channels`); None: the window's own ratio decides.
         """
         n = len(states)
         ratios, matrices = {}, {}
         basis = np.ones((n, 1)) if inputs is None else np.column_stack([np.ones(n), inputs])
-        for channel in channels:
+        for channel in RECONSTRUCTED:
             y = states[:, channel]
             partial = y - basis @ np.linalg.lstsq(basis, y, rcond=None)[0]
             if not noise_std[channel] ** 2 >= RECONSTRUCTION_SHARE * np.mean(partial ** 2):
                 continue
             ratio = most_likely_ratio(states[:, channel],
                                       kinematic_steps(states, imu, dt, channel))
-            if ratio > RECONSTRUCTION_RATIO:
+            if channel not in (explained_channels([{channel: ratio}]) if explained is None
+                               else explained):
                 continue
             ratios[channel] = ratio
             matrices[channel] = smoother_matrices(n, ratio)

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..model.telemetry import N_IMU_CHANNELS, N_STATES
-from .reconstruction import (air_data_delay, delay_scores, MAX_AIR_DATA_DELAY,
-                             plausible_delays)
+from ..model.telemetry import N_IMU_CHANNELS, N_STATES, STATE_NAMES
+from .reconstruction import (air_data_delay, aligned, delay_scores, explained_channels,
+                             MAX_AIR_DATA_DELAY, plausible_delays, window_ratios)
 
 _DEG = np.pi / 180.0
 #: 1-sigma of constant biases considered when less is stated: flush-air-data class angles
@@ -55,6 +55,10 @@ class SensorKnowledge:
     #: the lags the data do not exclude (:func:`~.reconstruction.plausible_delays`; empty: the
     #: lag is stated), whose moves of the estimate widen its covariance
     air_data_delays: tuple = ()
+    #: the air-data channels the kinematics explain over the flight's windows so far
+    #: (:func:`~.reconstruction.explained_channels`), the ones reconstructed; None: each window
+    #: decides by its own data
+    explained_channels: tuple = None
 
     def __post_init__(self):
         for name, size in (('state_noise_std', N_STATES), ('imu_noise_std', N_IMU_CHANNELS),
@@ -66,6 +70,9 @@ class SensorKnowledge:
             object.__setattr__(self, name, value)
         object.__setattr__(self, 'warnings', tuple(self.warnings))
         object.__setattr__(self, 'air_data_delays', tuple(int(d) for d in self.air_data_delays))
+        if self.explained_channels is not None:
+            object.__setattr__(self, 'explained_channels',
+                               tuple(int(c) for c in self.explained_channels))
         if self.air_data_delay is not None and not 0 <= int(self.air_data_delay) <= 50:
             raise ValueError(f'air_data_delay must be 0..50 samples, not {self.air_data_delay}')
 
@@ -80,10 +87,13 @@ class SensorKnowledge:
 class FlightSensors:
     """What the identifier knows of a flight's sensors, window after window.
 
-    The air data's lag behind the IMU is constant over a flight; unless the sensors state it,
-    it is found from the mean :func:`~.reconstruction.delay_scores` of the windows seen so far
-    (the window itself included), so an identifier online and one replaying the recording
-    use the same lag at every window.
+    Two properties of the flight, not of a window, are found from the windows seen so far (the
+    window itself included), so an identifier online and one replaying the recording decide
+    alike at every window: the air data's lag behind the IMU, from the mean
+    :func:`~.reconstruction.delay_scores` (unless the sensors state it), and which air-data
+    channels the kinematics explain (:func:`~.reconstruction.explained_channels`, from each
+    window's most likely Q / R at that lag): the wind of a flight decides that, and one window
+    is too short to tell.
     """
 
     def __init__(self, sensors):
@@ -93,21 +103,34 @@ class FlightSensors:
     def reset(self):
         """Forget the windows seen (a new flight)."""
         self._scores = []
+        self._ratios = []
 
-    def for_window(self, states, inputs, imu):
+    def for_window(self, states, inputs, imu, dt):
         """Return the :class:`SensorKnowledge` for this window (its data counted first)."""
-        if self.sensors.air_data_delay is not None:
-            return self.sensors
-        if len(states) > 2 * MAX_AIR_DATA_DELAY and np.all(np.isfinite(imu)):
-            self._scores.append(delay_scores(states, inputs, imu))
-        if not self._scores:
-            return self.sensors
-        delay = air_data_delay(np.mean(self._scores, axis=0))
-        lags = plausible_delays(self._scores, delay)
-        return replace(self.sensors, air_data_delay=delay, air_data_delays=lags,
-                       source=f'{self.sensors.source}; air-data lag {delay} samples (the data '
-                              f'leave {lags[0]}-{lags[-1]}) from the data '
-                              f'({len(self._scores)} windows)')
+        usable = len(states) > 2 * MAX_AIR_DATA_DELAY and np.all(np.isfinite(imu)) \
+            and np.all(np.isfinite(states))
+        known, notes = self.sensors, []
+        if known.air_data_delay is None:
+            if usable:
+                self._scores.append(delay_scores(states, inputs, imu))
+            if self._scores:
+                delay = air_data_delay(np.mean(self._scores, axis=0))
+                lags = plausible_delays(self._scores, delay)
+                known = replace(known, air_data_delay=delay, air_data_delays=lags)
+                notes.append(f'air-data lag {delay} samples (the data leave '
+                             f'{lags[0]}-{lags[-1]}) from the data ({len(self._scores)} '
+                             f'windows)')
+        if usable and known.air_data_delay is not None:
+            aligned_states, _, aligned_imu = aligned(states, inputs, imu, known.air_data_delay)
+            self._ratios.append(window_ratios(aligned_states, aligned_imu, dt))
+        if self._ratios:
+            explained = explained_channels(self._ratios)
+            known = replace(known, explained_channels=explained)
+            names = ', '.join(STATE_NAMES[c] for c in explained) or 'none'
+            notes.append(f'reconstructed from the IMU: {names} ({len(self._ratios)} windows)')
+        if not notes:
+            return known
+        return replace(known, source='; '.join([known.source] + notes))
 
 
 def _bias_std(fixed, drawn, default):
