@@ -157,3 +157,18 @@ def test_an_estimate_the_design_cannot_use_is_refused_and_the_controller_flies_o
     assert law.changes[-1].reason.startswith('design failed: ')
     np.testing.assert_array_equal(law.gain, start)
     assert np.all(np.isfinite(u))
+
+
+def test_a_window_the_loop_cannot_identify_gives_no_estimate_and_is_counted():
+    from reentry_id_ros.core.control.closed_loop import _Identification
+    from reentry_id_ros.core.simulation.flight import simulate_world
+    flight = simulate_world(SimulationConfig(wind='none', seed=4, duration=1.53))[0]
+    identification = _Identification(flight.imu_noise_std, 4, 'pipeline')
+    imu = flight.imu[:50].copy()
+    imu[10:20] = np.nan                    # the IMU lost for 0.3 s: no estimate, gains kept
+    assert identification.window(0, flight.time[:50], flight.states[:50], flight.inputs[:50],
+                                 imu) == (None, False)
+    assert identification.failed == 1
+    fused, _ = identification.window(0, flight.time[:50], flight.states[:50],
+                                     flight.inputs[:50], flight.imu[:50])
+    assert fused is not None and identification.failed == 1

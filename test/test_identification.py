@@ -149,3 +149,28 @@ def test_scaled_inverse_keeps_the_digits_of_small_entries():
     inverse = scaled_inverse(matrix)
     np.testing.assert_allclose(inverse, expected, rtol=1e-12)
     assert np.array_equal(inverse, inverse.T)
+
+
+def test_a_window_that_cannot_be_identified_is_told_and_skipped_and_the_flight_goes_on():
+    from reentry_id_ros.core.estimation.equation_error import equation_error
+    from reentry_id_ros.core.estimation.identification import identify_flight
+    from reentry_id_ros.core.estimation.sensor_knowledge import sensor_knowledge
+    from reentry_id_ros.core.simulation.flight import simulate_world
+    flight = simulate_world(SimulationConfig(wind='none', seed=3, sensors='realistic',
+                                             duration=4 * 1.5 + 0.03))[0]
+    # an aileron that never moves: its derivative is not determined, a ValueError that says so
+    # (it was numpy's LinAlgError, which stopped a whole flight of the robustness study)
+    still = flight.inputs[:50].copy()
+    still[:, 1] = 0.0
+    with pytest.raises(ValueError, match='does not determine the 14'):
+        equation_error(flight.states[:50], still, flight.imu[:50], 0.03,
+                       sensor_knowledge(flight.imu_noise_std))
+    flight.imu[60:70] = np.nan              # window 1 lost its IMU samples
+    with pytest.raises(ValueError, match='IMU sample at every stamp'):
+        list(identify_flight(flight, algorithm='equation_error'))
+    failures = []
+    estimates = list(identify_flight(flight, algorithm='equation_error',
+                                     on_failure=lambda *f: failures.append(f)))
+    assert [e.index for e in estimates] == [0, 2, 3]
+    assert [(i, round(t, 2)) for i, t, _ in failures] == [(1, round(flight.time[50], 2))]
+    assert '10 of 50 missing' in failures[0][2]

@@ -113,3 +113,23 @@ def test_a_campaign_into_a_folder_given_with_a_slash_names_its_summary_once(tmp_
     assert status == 0
     out = capsys.readouterr().out
     assert f'-> {tmp_path}/campaign.csv' in out and '//' not in out
+
+
+def test_a_window_that_cannot_be_identified_is_one_line_and_the_others_are_written(
+        tmp_path, monkeypatch, capsys):
+    from reentry_id_ros.core.estimation import identification
+    real = identification.identify_window
+
+    def second_fails(*args, index=0, **kwargs):
+        if index == 1:
+            raise ValueError('equation error: the window does not determine the 14 quantities')
+        return real(*args, index=index, **kwargs)
+    monkeypatch.setattr(identification, 'identify_window', second_fails)
+    status = cli.main(['identify', str(SAMPLE), '--max-windows', '3', '--no-progress',
+                       '--out', str(tmp_path / 'e.csv')])
+    assert status == 0
+    with open(tmp_path / 'e.csv', newline='') as f:
+        assert [row['window'] for row in csv.DictReader(f)] == ['0', '2']
+    told = [line for line in capsys.readouterr().err.splitlines() if 'not identified' in line]
+    assert told == ['window 1 at 1.50 s not identified: equation error: the window does not '
+                    'determine the 14 quantities'], told

@@ -380,7 +380,10 @@ def _identify_windows(args, flight, starts, sensors, n_windows):
                    iterations=args.iterations, max_evaluations=args.max_evaluations,
                    segment=args.segment, sensors=sensors)
     bar = tqdm(total=n_windows, unit='window', disable=args.no_progress, file=sys.stderr)
-    estimates, fused = [], []
+    estimates, fused, failures = [], [], []
+    # a window that cannot be identified is told and skipped; the recording goes on
+    options['on_failure'] = lambda index, start, reason: failures.append(
+        f'window {index} at {start:.2f} s not identified: {reason}')
     fusion = EstimateFusion() if args.fused_out is not None or args.plot is not None else None
     try:
         with contextlib.ExitStack() as files:
@@ -388,7 +391,7 @@ def _identify_windows(args, flight, starts, sensors, n_windows):
             fused_out = None if args.fused_out is None else \
                 files.enter_context(EstimatesCsv(args.fused_out, truth is not None))
             for estimate in identify_flight(flight, **options):
-                if len(estimates) >= n_windows:
+                if len(estimates) + len(failures) >= n_windows:
                     break
                 estimates.append(estimate)
                 csv_out.write(estimate_row(estimate, args.seed, truth))
@@ -410,6 +413,10 @@ def _identify_windows(args, flight, starts, sensors, n_windows):
         raise _InputError(f'{args.flight}: {exc}') from None
     finally:
         bar.close()
+    if failures and not estimates:
+        raise _InputError(f'{args.flight}: no window identified; {failures[0]}')
+    for failure in failures:
+        print(failure, file=sys.stderr)
     return estimates, fused, fusion
 
 

@@ -186,7 +186,9 @@ def execute_flight(task):
     rows = []
     started = time.process_time()
     method = task.get('method', 'pipeline')
-    for estimate in identify_flight(flight, algorithm=method, seed=seed, sensor_spec=told):
+    failed = []         # windows not identified (a singular window), left out, counted
+    for estimate in identify_flight(flight, algorithm=method, seed=seed, sensor_spec=told,
+                                    on_failure=lambda *failure: failed.append(failure)):
         span = slice(DEFAULT_WINDOW_LENGTH * estimate.index,
                      DEFAULT_WINDOW_LENGTH * (estimate.index + 1))
         fused = fusion.update(estimate, flight.time[span], flight.states[span],
@@ -205,7 +207,7 @@ def execute_flight(task):
             'adequate': bool(estimate.info.get('adequate', True))})
     cpu = (time.process_time() - started) / max(len(rows), 1)
     return {'world': world, 'wind': wind, 'seed': seed, 'damage': damage, 'cpu_s': cpu,
-            'windows': rows}
+            'windows': rows, 'failed_windows': [list(f) for f in failed]}
 
 
 def study_tasks(settings):
@@ -369,6 +371,10 @@ def write_report(results, out):
                 s = summarise(results, world, wind)
                 if s is not None and 'windows_to_recover' in s:
                     f.write(f'\n{world} {wind}: {s["windows_to_recover"]}\n')
+        for flight in results['flights']:
+            for index, start, reason in flight.get('failed_windows', []):
+                f.write(f'\n{flight["world"]} {flight["wind"]} seed {flight["seed"]}: window '
+                        f'{index} at {start:.2f} s not identified, left out: {reason}\n')
     plot_coverage(results, os.path.join(out, 'coverage.png'))
     return table
 

@@ -107,13 +107,22 @@ class _Identification:
         self.length, self.seed, self.algorithm = length, seed, algorithm
         self.sensors = FlightSensors(sensor_knowledge(imu_noise_std))
         self.fusion = EstimateFusion()
+        self.failed = 0         # windows not identified (the node logs and counts them too)
 
     def window(self, index, times, states, inputs, imu):
-        """Identify and fuse one window; return (fused WindowEstimate or None, adequate)."""
+        """Identify and fuse one window; return (fused WindowEstimate or None, adequate).
+
+        A window that cannot be identified (ValueError) is counted and gives no estimate: the
+        controller keeps its gains.
+        """
         sensors = self.sensors.for_window(states, inputs, imu, sample_spacing(times))
-        estimate = identify_window(times, states, inputs, algorithm=self.algorithm,
-                                   seed=window_seed(self.seed, times[0]), index=index, imu=imu,
-                                   sensors=sensors)
+        try:
+            estimate = identify_window(times, states, inputs, algorithm=self.algorithm,
+                                       seed=window_seed(self.seed, times[0]), index=index,
+                                       imu=imu, sensors=sensors)
+        except ValueError:
+            self.failed += 1
+            return None, False
         fused = self.fusion.update(estimate, times, states, inputs)
         return fused, bool(estimate.info.get('adequate', True))
 

@@ -419,7 +419,11 @@ def equation_error(states, inputs, imu, dt, sensors, *, a_priori=DEFAULT_APRIORI
     that waits for a busy core made ``eigh`` 100x slower (measured, docs/performance.md).
     """
     with threadpool_limits(limits=1, user_api='blas'):
-        return _equation_error(states, inputs, imu, dt, sensors, a_priori)
+        try:
+            return _equation_error(states, inputs, imu, dt, sensors, a_priori)
+        except np.linalg.LinAlgError as exc:    # a regressor that does not move, e.g.
+            raise ValueError('equation error: the window does not determine the 14 '
+                             f'quantities (singular normal equations: {exc})') from None
 
 
 def _equation_error(states, inputs, imu, dt, sensors, a_priori):

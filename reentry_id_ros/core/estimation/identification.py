@@ -349,7 +349,8 @@ def warm_up(algorithm='lfpio', length=DEFAULT_WINDOW_LENGTH, sample_period=DEFAU
 
 
 def identify_flight(flight, *, algorithm='lfpio', seed=1, length=DEFAULT_WINDOW_LENGTH,
-                    hop=DEFAULT_WINDOW_LENGTH, progress=None, sensor_spec=None, **options):
+                    hop=DEFAULT_WINDOW_LENGTH, progress=None, sensor_spec=None,
+                    on_failure=None, **options):
     """Identify every complete window of a :class:`~.telemetry.Flight`; yields WindowEstimates.
 
     Windows never span a gap in the samples (:func:`contiguous_window_starts`); each gets the
@@ -358,7 +359,10 @@ def identify_flight(flight, *, algorithm='lfpio', seed=1, length=DEFAULT_WINDOW_
     (``flight.imu_noise_std``) and ``sensor_spec`` (a :class:`~..model.sensors.SensorModel`
     or None; :func:`~.sensor_knowledge.sensor_knowledge`), unless ``sensors`` (a
     :class:`~.sensor_knowledge.SensorKnowledge`) is given, with the air data's lag as the
-    windows so far show it (:class:`~.sensor_knowledge.FlightSensors`).
+    windows so far show it (:class:`~.sensor_knowledge.FlightSensors`).  With ``on_failure``,
+    a window that cannot be identified (ValueError: IMU samples missing, a window that does not
+    determine the quantities) is reported as ``on_failure(index, start time, reason)`` and
+    skipped, and the flight goes on; without it, the error is raised.
     """
     starts, _ = contiguous_window_starts(flight.time, length, hop)
     known = options.pop('sensors', None)
@@ -371,10 +375,16 @@ def identify_flight(flight, *, algorithm='lfpio', seed=1, length=DEFAULT_WINDOW_
         if imu is not None and algorithm in IMU_ALGORITHMS:
             sensors = known.for_window(flight.states[start:stop], flight.inputs[start:stop],
                                        imu, sample_spacing(flight.time[start:stop]))
-        estimate = identify_window(flight.time[start:stop], flight.states[start:stop],
-                                   flight.inputs[start:stop], algorithm=algorithm,
-                                   seed=window_seed(seed, flight.time[start]), index=w,
-                                   imu=imu, sensors=sensors, **options)
+        try:
+            estimate = identify_window(flight.time[start:stop], flight.states[start:stop],
+                                       flight.inputs[start:stop], algorithm=algorithm,
+                                       seed=window_seed(seed, flight.time[start]), index=w,
+                                       imu=imu, sensors=sensors, **options)
+        except ValueError as exc:
+            if on_failure is None:
+                raise
+            on_failure(w, float(flight.time[start]), str(exc))
+            continue
         if progress is not None:
             progress(estimate)
         yield estimate
