@@ -421,7 +421,7 @@ def equation_error(states, inputs, imu, dt, sensors, *, a_priori=DEFAULT_APRIORI
     with threadpool_limits(limits=1, user_api='blas'):
         try:
             return _equation_error(states, inputs, imu, dt, sensors, a_priori)
-        except np.linalg.LinAlgError as exc:    # a regressor that does not move, e.g.
+        except np.linalg.LinAlgError as exc:    # e.g. a surface that never moves
             raise ValueError('equation error: the window does not determine the 14 '
                              f'quantities (singular normal equations: {exc})') from None
 
