@@ -372,11 +372,12 @@ def _errors_in_variables(window, weights):
                           * present[:, :, None] * present[:, None, :])
         xx = np.zeros((len(unknown), len(unknown)))
         xy = np.zeros(len(unknown))
-        for i in (0, 1):
-            for j in (0, 1):
-                c = row_covariance[:, i, j]
-                xx += (da[i] * c[:, None]).T @ da[j]
-                xy += (da[i] * c[:, None]).T @ dy[j]
+        for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)):
+            c = row_covariance[:, i, j]
+            if i != j and not np.any(c):    # a measured channel's samples are independent
+                continue
+            xx += (da[i] * c[:, None]).T @ da[j]
+            xy += (da[i] * c[:, None]).T @ dy[j]
         out[channel] = (xx, xy)
     return out
 
@@ -468,11 +469,11 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
     # 1. the noise, from the equations' residuals with the air data as measured (only then do
     #    its noise's effects show in them); 2. the reconstruction that noise calls for; 3. the
     #    estimate with it
-    probe, rows = True, np.bincount(window.eq, minlength=len(EQUATIONS))  # rows per equation
+    probe, rows, eiv = True, np.bincount(window.eq, minlength=len(EQUATIONS)), None
     for attempt in range(6):
         variances = {c: air[c][1] ** 2 for c in AIR_CHANNELS}
-        y, a = window.columns(theta)
-        eiv = _errors_in_variables(window, weights)
+        if eiv is None:     # they change with the weights and the reconstruction only
+            (y, a), eiv = window.columns(), _errors_in_variables(window, weights)
         theta, information = _solve(a, y, weights, window.prior, window.prior_mean, eiv,
                                     variances, known)
         residual = (y - a @ theta) * weights
@@ -481,7 +482,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
         if attempt == 0:
             # second pass: each equation weighed by its own residual RMS
             equation_weights = 1.0 / np.maximum(rms, RMS_FLOOR)
-            weights = weights * equation_weights[window.eq]
+            weights, eiv = weights * equation_weights[window.eq], None
             continue
         if not probe:
             break
@@ -499,7 +500,7 @@ def _equation_error(states, inputs, imu, dt, sensors, a_priori):
             estimate[list(AIR_CHANNELS)] = [air[c][1] for c in AIR_CHANNELS]
             window.reconstruction = Reconstruction.of_window(
                 states, imu, dt, estimate, inputs, sensors.explained_channels)
-            probe = False       # one more solve, with the reconstruction decided
+            probe, eiv = False, None    # one more solve, with the reconstruction decided
     imu_sources = {f'imu_{c}': (float(imu_noise[c]), 'data')
                    for c in range(N_IMU_CHANNELS) if not sensors.imu_noise_std[c] > 0}
     window.lag_effects = _lag_effects(measured, dt, sensors, a_priori, (delay, lags), theta,
