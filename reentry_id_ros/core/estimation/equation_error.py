@@ -237,7 +237,7 @@ class _Window:
         k[self.unknown] = theta[:len(self.unknown)]
         return z - x @ k
 
-    def columns(self, theta=None, states=None, imu=None):
+    def columns(self, states=None, imu=None):
         """Return (y (m,), A (m, p)) of the window's data (or ``states``, ``imu``).
 
         y: the measured quantities less the fixed entries' part; A: the unknowns' regressors.
@@ -555,7 +555,7 @@ def _systematic_effects(window, theta, a, weights, eiv, air):
     (:func:`_lag_effects`); each considered bias.
     """
     known = len(window.unknown)
-    y, _ = window.columns(theta)
+    y, _ = window.columns()
 
     def solve(variances, columns=(y, a), corrections=eiv, cap=CORRECTION_CAP):
         return _solve(columns[1], columns[0], weights, window.prior, window.prior_mean,
